@@ -1,0 +1,259 @@
+"""The ``fusionkit`` command.
+
+Exit codes: 0 ok; 1 an unexpected failure (traceback only with ``--debug``);
+2 bad input or usage, with a one-line message naming ``FILE:LINE`` or the config path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from fusionkit import __version__
+from fusionkit.errors import InputError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise InputError(f"usage: {self.prog}: {message}")
+
+
+def _common(p: argparse.ArgumentParser, sets: bool = True) -> None:
+    if sets:
+        p.add_argument(
+            "--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
+            help="override a config value (dotted path, value parsed as YAML); repeatable",
+        )
+    p.add_argument("--disable", action="append", default=[], metavar="PLUGIN", help="do not load this plugin")
+    p.add_argument("-p", dest="pflags", action="append", default=[], metavar="no:PLUGIN",
+                   help="pytest-style block: -p no:NAME")
+    p.add_argument("--debug", action="store_true", help="show tracebacks of unexpected failures")
+
+
+def _disabled(args: argparse.Namespace) -> list[str]:
+    out = list(args.disable)
+    for flag in args.pflags:
+        if not flag.startswith("no:"):
+            raise InputError(f"-p {flag}: expected -p no:PLUGIN")
+        out.append(flag[3:])
+    return out
+
+
+# --- commands ---------------------------------------------------------------------------------
+def cmd_plugins(args: argparse.Namespace) -> int:
+    from fusionkit.manager import get_registry
+    from fusionkit.plugin import SLOTS
+
+    registry = get_registry(disable=_disabled(args))
+    rows = [
+        {
+            "slot": spec.slot, "name": spec.name, "plugin": prov.plugin, "distribution": prov.dist,
+            "version": prov.version, "summary": spec.summary,
+        }
+        for spec, prov in registry.specs()
+    ]
+    if args.json:
+        print(json.dumps({"fusionkit": __version__, "components": rows}, indent=2))
+        return 0
+    for slot in SLOTS:
+        print(f"{slot}:")
+        items = [r for r in rows if r["slot"] == slot]
+        if not items:
+            print("  (none installed)")
+        for r in items:
+            print(f"  {r['name']:<22} {r['distribution']} {r['version']:<8} {r['summary']}")
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from fusionkit.config import load_config
+
+    status = 0
+    for path in args.config:
+        try:
+            load_config(path, args.overrides, _disabled(args))
+        except InputError as exc:
+            print(str(exc), file=sys.stderr)
+            status = 2
+            continue
+        print(f"{path}: ok" if len(args.config) > 1 else "ok")
+    return status
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from fusionkit.config import config_model
+    from fusionkit.manager import get_registry
+    from fusionkit.plugin import SLOTS
+
+    registry = get_registry(disable=_disabled(args))
+    model = config_model(registry)
+    schema = model.model_json_schema()
+    if args.slot:
+        if args.slot not in SLOTS:
+            raise InputError(f"schema {args.slot}: unknown slot, expected one of {', '.join(SLOTS)}")
+        schema = {
+            "title": f"fusionkit {args.slot} components",
+            "oneOf": [
+                {"title": spec.name, "description": spec.summary, **spec.params.model_json_schema()}
+                for spec, _ in registry.specs(args.slot)
+            ],
+        }
+    print(json.dumps(schema, indent=2))
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fusionkit.pipeline import run_config
+
+    report = run_config(Path(args.config), args.overrides, Path(args.out), disable=_disabled(args),
+                        argv=list(sys.argv))
+    from fusionkit.pipeline import summary_lines
+
+    for line in summary_lines(report):
+        print(line)
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from fusionkit.simulate import cmd_simulate as run
+
+    return int(run(Path(args.scenario), Path(args.out), args.seed, args.overrides))
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from fusionkit.benchcli import cmd_bench as run
+
+    return int(run(args))
+
+
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from fusionkit.ablate import cmd_ablate as run
+
+    return int(run(Path(args.file), Path(args.out), args.backend, args.scheduler, args.workers, args.overrides))
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from fusionkit.report import cmd_report as run
+
+    return int(run(Path(args.run_dir)))
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from fusionkit.report import cmd_compare as run
+
+    return int(run(Path(args.run_a), Path(args.run_b), Path(args.out) if args.out else None))
+
+
+def cmd_allan(args: argparse.Namespace) -> int:
+    from fusionkit.allan import cmd_allan as run
+
+    return int(run(Path(args.file), args.json, Path(args.plot) if args.plot else None))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="fusionkit", description="Plugin-based INS/GPS fusion for land vehicles.")
+    parser.add_argument("--version", action="version", version=f"fusionkit {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of unexpected failures")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("plugins", help="list every slot and its providers")
+    p.add_argument("--json", action="store_true")
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_plugins)
+
+    p = sub.add_parser("validate", help="check configs: prints ok or the errors")
+    p.add_argument("config", nargs="+")
+    _common(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("schema", help="JSON Schema of the config (or of one slot's components)")
+    p.add_argument("slot", nargs="?")
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("run", help="assemble the pipeline from CONFIG and run it")
+    p.add_argument("config")
+    p.add_argument("--out", required=True, metavar="DIR")
+    _common(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("simulate", help="simulate a drive from a scenario into native CSV files")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--seed", type=int, default=None)
+    _common(p)
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("bench", help="time the mechanization and the navigator")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--duration-s", type=float, default=3600.0, help="simulated drive length [s]")
+    p.add_argument("--samples", type=int, default=5_000_000, help="IMU samples for the mechanization bench")
+    p.add_argument("--what", choices=["all", "mechanization", "navigator", "readers"], default="all")
+    _common(p)
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("ablate", help="run an ablation (grid of overrides x seeds)")
+    p.add_argument("file")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--backend", choices=["pool", "dask"], default="pool")
+    p.add_argument("--scheduler", default=None, metavar="ADDR")
+    p.add_argument("--workers", type=int, default=None)
+    _common(p)
+    p.set_defaults(func=cmd_ablate)
+
+    p = sub.add_parser("report", help="plots and a page for a run directory (extra: plot)")
+    p.add_argument("run_dir")
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("compare", help="overlay two runs (extra: plot)")
+    p.add_argument("run_a")
+    p.add_argument("run_b")
+    p.add_argument("--out", default=None)
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("allan", help="Allan deviation of a static IMU recording")
+    p.add_argument("file")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", default=None, metavar="PNG")
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_allan)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fusionkit`` command; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
+        func: Callable[[argparse.Namespace], Any] = args.func
+        return int(func(args) or 0)
+    except InputError as exc:
+        for line in str(exc).splitlines() or ["bad input"]:
+            print(f"fusionkit: {line}" if line.startswith("usage:") else line, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fusionkit: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as exc:  # noqa: BLE001 - the one place unexpected failures are caught
+        if debug:
+            raise
+        print(f"fusionkit: unexpected failure: {type(exc).__name__}: {exc} (run with --debug for a traceback)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

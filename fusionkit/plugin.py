@@ -1,0 +1,493 @@
+"""The public API for plugin authors: everything a plugin imports comes from here.
+
+A plugin is a module (or object) with hook implementations, registered through
+the ``fusionkit`` entry-point group::
+
+    # pyproject.toml of your distribution
+    [project.entry-points.fusionkit]
+    mybaro = "fusionkit_baro.plugin"
+
+    # fusionkit_baro/plugin.py
+    from fusionkit.plugin import AidingSource, ComponentSpec, Params, hookimpl
+
+    class BaroParams(Params):
+        name: Literal["baro"] = "baro"   # not needed: the registry adds the tag
+        height_std_m: float = 0.5
+
+    @hookimpl
+    def fusionkit_register_components():
+        return [ComponentSpec("aiding", "baro", BaroParams, make_baro, "barometric height")]
+
+Component interfaces work on blocks of samples (arrays); the navigator never
+makes one Python call per IMU sample. Shapes, units and frames follow the
+conventions in :mod:`fusionkit` (SI, NED, FRD, scalar-first quaternions, the
+10-element navigation state ``[lat, lon, h, vn, ve, vd, qw, qx, qy, qz]``).
+
+Slots
+-----
+``reader``        turns a file into a :class:`StreamData` (``inputs.<stream>.format``).
+``imu_model``     an IMU's error model: describes its noise to the filter
+                  (:class:`ImuNoise`), corrupts truth in simulation, compensates
+                  known deterministic errors.
+``mechanization`` the strapdown INS: propagates the navigation state over a block.
+``error_model``   the linear error-state model of the EKF (F, Q, L, corrections).
+``aiding``        a measurement source: GPS, odometer, magnetometer, ZUPT, ...:
+                  ``(z, H, R)`` or nothing at each of its epochs.
+``damping``       the control-signal policy of eqs. 7-8, 10: ``(k1, k2)`` per epoch.
+``alignment``     initial alignment: coarse levelling/azimuth and the fine-stage plan.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pluggy
+from pydantic import BaseModel, ConfigDict
+
+__all__ = [
+    "SLOTS",
+    "STREAMS",
+    "hookimpl",
+    "Params",
+    "ComponentSpec",
+    "BuildContext",
+    "StreamData",
+    "ImuNoise",
+    "Measurement",
+    "EpochInfo",
+    "AlignmentResult",
+    "Reader",
+    "ImuModel",
+    "Mechanization",
+    "ErrorModel",
+    "AidingSource",
+    "DampingPolicy",
+    "Alignment",
+]
+
+#: Marker for hook implementations in plugins (``@hookimpl``).
+hookimpl = pluggy.HookimplMarker("fusionkit")
+
+#: The component slots, in pipeline order.
+SLOTS: tuple[str, ...] = (
+    "reader",
+    "imu_model",
+    "mechanization",
+    "error_model",
+    "aiding",
+    "damping",
+    "alignment",
+)
+
+#: Input streams a config may name under ``inputs``.
+STREAMS: tuple[str, ...] = ("imu", "gps", "odometer", "magnetometer", "reference")
+
+
+class Params(BaseModel):
+    """Base of every plugin's params model: unknown keys are errors, values frozen.
+
+    Name fields with their units (``pos_std_m``, ``gyro_bias_deg_per_h``). The
+    registry adds the discriminating ``name`` tag itself; do not declare it.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """What a plugin registers: one component class for one slot.
+
+    Parameters
+    ----------
+    slot : str
+        One of :data:`SLOTS`.
+    name : str
+        The name a config uses (``pipeline.damping.name``); unique per slot.
+    params : type[Params]
+        Its params model (defaults for every field a user may leave out).
+    factory : callable
+        ``factory(params, ctx: BuildContext) -> component`` building an instance of
+        the slot's interface.
+    summary : str
+        One line for ``fusionkit plugins``.
+    """
+
+    slot: str
+    name: str
+    params: type[Params]
+    factory: Callable[[Any, BuildContext], Any]
+    summary: str
+
+
+@dataclass
+class BuildContext:
+    """What a factory may use besides its params.
+
+    Attributes
+    ----------
+    sensors : Any
+        The validated ``sensors`` config section (:class:`fusionkit.sensors.SensorsSpec`),
+        the one home of sensor noise figures.
+    base_dir : Path
+        Directory of the config file (relative paths resolve against it).
+    seed : int
+        The run's seed (simulation, Monte Carlo).
+    options : dict
+        Free-form run options (``outages``, the stream's reader options, ...).
+    """
+
+    sensors: Any = None
+    base_dir: Path = field(default_factory=Path.cwd)
+    seed: int = 0
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class StreamData:
+    """A block of one input stream, in SI units and fusionkit frames.
+
+    Attributes
+    ----------
+    stream : str
+        ``imu``, ``gps``, ``odometer``, ``magnetometer`` or ``reference``.
+    t : ndarray, shape (N,)
+        Time [s], strictly increasing, on the input files' time scale.
+    columns : dict of str to ndarray
+        Canonical columns by stream (leading axis N; NaN = value missing):
+
+        - imu: ``gyro_radps`` (N, 3), ``acc_mps2`` (N, 3): rates in the IMU/body
+          frame, averages over the interval ending at ``t``.
+        - gps: ``lat_rad``, ``lon_rad``, ``h_m`` (N,), ``vel_n_mps`` (N, 3),
+          ``sats`` (N,), ``pdop`` (N,), ``pos_std_m`` (N, 3) NED 1-sigma,
+          ``vel_std_mps`` (N, 3), ``quality`` (N,) (RTKLIB Q, 0 = unknown).
+        - odometer: ``speed_mps`` (N,), signed along body x.
+        - magnetometer: ``mag_uT`` (N, 3), body frame.
+        - reference: ``lat_rad``, ``lon_rad``, ``h_m`` (N,), ``vel_n_mps`` (N, 3),
+          ``rpy_rad`` (N, 3).
+    source : str
+        The file it came from (for messages).
+    counts : dict of str to int
+        Handled data problems (``skipped_lines``, ``gaps``, ...) for the run report.
+    meta : dict
+        Anything else a reader knows (units found, header, time system).
+    """
+
+    stream: str
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+    source: str = ""
+    counts: dict[str, int] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def select(self, mask: np.ndarray) -> StreamData:
+        """The rows where ``mask`` is true (a boolean array of shape (N,))."""
+        return StreamData(
+            self.stream,
+            self.t[mask],
+            {k: v[mask] for k, v in self.columns.items()},
+            self.source,
+            dict(self.counts),
+            dict(self.meta),
+        )
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """An IMU's stochastic error figures, in SI, per body axis (each shape (3,)).
+
+    Attributes
+    ----------
+    gyro_psd : white angular-rate noise PSD [rad^2/s] (ARW^2).
+    acc_psd : white specific-force noise PSD [(m/s^2)^2/s] (VRW^2).
+    gyro_bias_std : initial 1-sigma of the gyro bias (turn-on) [rad/s].
+    acc_bias_std : initial 1-sigma of the accelerometer bias [m/s^2].
+    gyro_gm_beta : inverse correlation time of the Gauss-Markov gyro drift [1/s] (eq. 9 beta).
+    gyro_gm_std : steady-state 1-sigma of that drift [rad/s] (eq. 9 A).
+    gyro_rw_psd : gyro bias random-walk PSD [(rad/s)^2/s].
+    acc_rw_psd : accelerometer bias random-walk PSD [(m/s^2)^2/s].
+    """
+
+    gyro_psd: np.ndarray
+    acc_psd: np.ndarray
+    gyro_bias_std: np.ndarray
+    acc_bias_std: np.ndarray
+    gyro_gm_beta: np.ndarray
+    gyro_gm_std: np.ndarray
+    gyro_rw_psd: np.ndarray
+    acc_rw_psd: np.ndarray
+
+
+@dataclass
+class Measurement:
+    """One measurement of the error state: ``z = H x + v``, ``v ~ N(0, R)``.
+
+    With ``delta = computed - true``, ``z`` is INS-predicted minus measured
+    (e.g. ``pos_INS - pos_GPS``).
+
+    Attributes
+    ----------
+    z : ndarray (m,)
+    H : ndarray (m, n)
+    R : ndarray (m, m), symmetric positive semi-definite
+    source : str   the aiding source's name (logs, report)
+    t : float      time of validity [s]
+    """
+
+    z: np.ndarray
+    H: np.ndarray
+    R: np.ndarray
+    source: str
+    t: float
+
+
+@dataclass
+class EpochInfo:
+    """What a damping policy sees at each aiding epoch (never per IMU sample).
+
+    Attributes
+    ----------
+    t : float          epoch time [s]
+    mode : str         regime of the epoch being entered: ``FINE``, ``NAV`` or ``PRED``
+    gps_available : bool   a GPS fix will be applied (present, enough satellites, not withheld)
+    f_h_mps2 : float   mean horizontal specific force magnitude over the last block [m/s^2]
+                       (gravity-free in a level vehicle: the manoeuvre level)
+    f_h_max_mps2 : float   its largest per-sample value over the block
+    turn_rate_radps : float   largest |yaw rate| over the block [rad/s]
+    speed_mps : float  horizontal speed from the INS [m/s]
+    dt : float         length of the block [s]
+    """
+
+    t: float
+    mode: str
+    gps_available: bool
+    f_h_mps2: float
+    f_h_max_mps2: float
+    turn_rate_radps: float
+    speed_mps: float
+    dt: float
+
+
+@dataclass
+class AlignmentResult:
+    """The outcome of coarse alignment.
+
+    Attributes
+    ----------
+    nav : ndarray (10,)      navigation state at ``t``
+    t : float                time it refers to [s]
+    gyro_bias_b : ndarray (3,)   gyro drift calibrated while stationary [rad/s]
+    acc_bias_b : ndarray (3,)    accelerometer bias estimate [m/s^2] (zeros if unobservable)
+    att_std_rad : ndarray (3,)   1-sigma of roll, pitch, yaw after coarse alignment
+    info : dict              anything for the report (method, heading source, ...)
+    """
+
+    nav: np.ndarray
+    t: float
+    gyro_bias_b: np.ndarray
+    acc_bias_b: np.ndarray
+    att_std_rad: np.ndarray
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Reader(ABC):
+    """Reads files of one format into :class:`StreamData` (the ``reader`` slot).
+
+    Its params model holds the reader options a config puts beside
+    ``inputs.<stream>.path``. Bad input raises :class:`fusionkit.errors.InputError`
+    with ``FILE:LINE: what is wrong, what was expected``.
+    """
+
+    #: Streams this format can carry.
+    streams: ClassVar[tuple[str, ...]] = STREAMS
+
+    @abstractmethod
+    def read(self, path: Path, stream: str) -> StreamData:
+        """Read a whole (aiding-size) stream."""
+
+    def iter_blocks(self, path: Path, stream: str, block_rows: int = 1 << 16) -> Iterator[StreamData]:
+        """Yield consecutive blocks of at most ``block_rows`` rows, in constant memory.
+
+        The default reads the whole file; readers of large IMU files override it.
+        """
+        yield self.read(path, stream)
+
+
+class ImuModel(ABC):
+    """An IMU's error model (the ``imu_model`` slot)."""
+
+    @abstractmethod
+    def noise(self) -> ImuNoise:
+        """The stochastic figures the filter builds Q from."""
+
+    def compensate(self, gyro_radps: np.ndarray, acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Remove known deterministic errors (calibration) from raw rates, shape (N, 3) each."""
+        return gyro_radps, acc_mps2
+
+    def corrupt(
+        self, t: np.ndarray, gyro_radps: np.ndarray, acc_mps2: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Simulation: true rates (N, 3) -> measured rates (N, 3).
+
+        May be called on consecutive blocks of one drive; the instance keeps the
+        state (drifts, random walks) that makes the blocks continuous.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not simulate")
+
+
+class Mechanization(ABC):
+    """The strapdown INS (the ``mechanization`` slot), eqs. 1-6."""
+
+    @abstractmethod
+    def propagate(
+        self,
+        nav: np.ndarray,
+        dt: np.ndarray,
+        dtheta_b: np.ndarray,
+        dvel_b: np.ndarray,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Propagate the navigation state over a block of IMU increments.
+
+        Parameters
+        ----------
+        nav : ndarray (10,)     state at the start of the block
+        dt : ndarray (N,)       sample intervals [s]
+        dtheta_b : ndarray (N, 3)   angular increments [rad], body frame
+        dvel_b : ndarray (N, 3)     velocity increments [m/s], body frame
+        out : ndarray (N, 10), optional   filled with the state after each sample
+
+        Returns
+        -------
+        ndarray (10,)   state at the end of the block
+        """
+
+    def reset(self) -> None:  # noqa: B027 - optional hook, default does nothing
+        """Forget multi-sample history (after a discontinuity such as a data gap)."""
+
+
+class ErrorModel(ABC):
+    """The EKF's linear error-state model (the ``error_model`` slot), eq. 9.
+
+    States are ``delta = computed - true``. The control input of eq. 10 is the
+    4-vector ``u = [u_N^v, u_E^v, u_N^phi, u_E^phi]`` entering as ``L u``.
+    """
+
+    n_states: int
+    state_names: tuple[str, ...]
+
+    @abstractmethod
+    def system(
+        self, nav: np.ndarray, f_n: np.ndarray, noise: ImuNoise, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Discrete transition and process noise over ``dt`` [s].
+
+        Parameters
+        ----------
+        nav : (10,)  navigation state (linearisation point)
+        f_n : (3,)   mean specific force over the interval, nav frame [m/s^2]
+        noise : ImuNoise
+        dt : float
+
+        Returns
+        -------
+        Phi : (n, n), Qd : (n, n)
+        """
+
+    @abstractmethod
+    def control_matrix(self, nav: np.ndarray) -> np.ndarray:
+        """``L`` (n, 4) mapping the control vector into the state derivative."""
+
+    @abstractmethod
+    def control_gain(self, k1_per_s: float, k2_per_m: float) -> np.ndarray:
+        """``K_u`` (4, n) with ``u = -K_u x``: eq. 10 with the stable sign choice."""
+
+    @abstractmethod
+    def initial_covariance(
+        self, noise: ImuNoise, pos_std_m: np.ndarray, vel_std_mps: np.ndarray, att_std_rad: np.ndarray,
+        nav: np.ndarray,
+    ) -> np.ndarray:
+        """``P0`` (n, n) from the 1-sigma position (NED), velocity and attitude errors."""
+
+    @abstractmethod
+    def correct(self, nav: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Feed the navigation part of ``x`` back into ``nav`` (eqs. 13-15); returns a new (10,)."""
+
+    @abstractmethod
+    def sensor_errors(self, nav: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Estimated gyro and accelerometer errors in the body frame [rad/s], [m/s^2], each (3,)."""
+
+    @abstractmethod
+    def reset_sensor_states(self, x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """After the sensor errors were moved into the IMU compensation: zero them in ``x``
+        and transform ``P`` accordingly."""
+
+    def index(self, name: str) -> int:
+        """Position of the state called ``name`` in :attr:`state_names`."""
+        return self.state_names.index(name)
+
+
+class AidingSource(ABC):
+    """A measurement source (the ``aiding`` slot): GPS, odometer, magnetometer, ZUPT, ...
+
+    The navigator binds the source's stream once, then calls :meth:`measure` at
+    each of its epochs (1 Hz for GPS), never per IMU sample.
+    """
+
+    #: The input stream it consumes, or ``""`` for pseudo-measurements (ZUPT, NHC).
+    stream: ClassVar[str] = ""
+    #: ``"update"`` (an EKF measurement) or ``"damping"`` (drives the control signal in PREDICTION).
+    role: str = "update"
+
+    def bind(self, data: StreamData | None) -> None:  # noqa: B027 - optional hook
+        """Receive the whole stream before the run (vectorise any preparation here)."""
+
+    def epochs(self) -> np.ndarray | None:
+        """Times [s] of the source's measurements, sorted; ``None`` = at every filter epoch."""
+        return None
+
+    @abstractmethod
+    def measure(self, k: int, nav: np.ndarray, model: ErrorModel, ctx: dict[str, Any]) -> Measurement | None:
+        """The measurement at epoch ``k`` given the INS state ``nav`` at that time.
+
+        ``ctx`` holds per-epoch facts (``mode``, ``stationary``, ``omega_ib_b``,
+        ``f_b``). Returns ``None`` when there is nothing to use (absent, too few
+        satellites, NaN).
+        """
+
+
+class DampingPolicy(ABC):
+    """The control-signal policy (the ``damping`` slot), eqs. 7-8, 10."""
+
+    @abstractmethod
+    def gains(self, info: EpochInfo) -> tuple[float, float]:
+        """``(k1 [1/s], k2 [1/m])`` for the coming block; ``(0, 0)`` = no damping."""
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget hysteresis state (a new run)."""
+
+
+class Alignment(ABC):
+    """Initial alignment (the ``alignment`` slot): INIT -> COARSE -> FINE."""
+
+    @abstractmethod
+    def plan(self, imu_head: StreamData) -> tuple[float, float]:
+        """``(t_coarse_end, t_fine_end)`` [s] from the first IMU samples (durations or a
+        stationarity detector)."""
+
+    @abstractmethod
+    def coarse(
+        self,
+        imu: StreamData,
+        gps: StreamData | None,
+        mag: StreamData | None,
+        declination_rad: float,
+    ) -> AlignmentResult:
+        """Levelling, gyro drift calibration and azimuth from the stationary window ``imu``."""
