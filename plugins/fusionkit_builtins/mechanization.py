@@ -1,0 +1,93 @@
+"""Builtin mechanization: the paper's dual-rate strapdown INS (eqs. 1-6).
+
+A thin wrapper of :func:`fusionkit.strapdown.propagate` for the ``mechanization``
+slot: it keeps the multi-sample history (coning/sculling increments and the
+slow-rate Earth terms) between the navigator's block calls, so that a drive
+propagated block by block is identical to one call over the whole drive.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from fusionkit import strapdown
+from fusionkit.plugin import BuildContext, ComponentSpec, Mechanization, Params, hookimpl
+
+
+class StancicParams(Params):
+    """Params of ``stancic_dual_rate``."""
+
+    coning_order: Literal[1, 2, 4] = Field(
+        4, description="angular increments in the coning/sculling correction (eq. 3; paper: 4)"
+    )
+    low_rate_ratio: int = Field(
+        4,
+        ge=1,
+        description="IMU samples per slow update of Earth/transport rate, Coriolis, gravity (eq 6)",
+    )
+    hold_height: bool = Field(
+        False, description="keep height and vertical velocity fixed (no vertical channel)"
+    )
+
+
+class StancicDualRate(Mechanization):
+    """Dual-rate quaternion strapdown mechanization of Stancic and Graovac, section III.
+
+    Parameters
+    ----------
+    params : StancicParams
+    ctx : BuildContext
+        Unused.
+    """
+
+    def __init__(self, params: StancicParams, ctx: BuildContext | None = None) -> None:
+        self.params = params
+        self.cfg = strapdown.StrapdownConfig(
+            coning_order=int(params.coning_order),
+            low_rate_ratio=int(params.low_rate_ratio),
+            hold_height=bool(params.hold_height),
+        )
+        self._carry: np.ndarray | None = None
+
+    def propagate(
+        self,
+        nav: np.ndarray,
+        dt: np.ndarray,
+        dtheta_b: np.ndarray,
+        dvel_b: np.ndarray,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Propagate over one block; see :func:`fusionkit.strapdown.propagate` (shapes, units).
+
+        The first call after construction or :meth:`reset` starts without coning
+        history; later calls continue the previous block seamlessly.
+        """
+        nav_end, self._carry = strapdown.propagate(
+            nav, dt, dtheta_b, dvel_b, out, self._carry, self.cfg
+        )
+        return nav_end
+
+    def reset(self) -> None:
+        """Drop the sample history (after a data gap or a restart)."""
+        self._carry = None
+
+
+def make_stancic(params: StancicParams, ctx: BuildContext) -> StancicDualRate:
+    """Factory for the registry: ``factory(params, ctx) -> StancicDualRate``."""
+    return StancicDualRate(params, ctx)
+
+
+@hookimpl
+def fusionkit_register_components() -> list[ComponentSpec]:
+    return [
+        ComponentSpec(
+            "mechanization",
+            "stancic_dual_rate",
+            StancicParams,
+            make_stancic,
+            "paper's dual-rate quaternion strapdown INS (eqs. 1-6), 1/2/4-sample coning/sculling",
+        )
+    ]
