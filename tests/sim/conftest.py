@@ -1,0 +1,35 @@
+"""Shared fixtures of the simulator tests: scenarios built in code, the paper drive."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from fusionkit.trajectory import Scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ROOT / "configs" / "scenarios"
+
+
+def make_scenario(segments: list[dict[str, Any]], **kw: Any) -> Scenario:
+    """A scenario at 45 N with the given segments (and top-level fields)."""
+    data: dict[str, Any] = {
+        "start": {"lat_deg": 45.0, "lon_deg": 10.0, "h_m": 100.0},
+        "segments": segments,
+    }
+    data.update(kw)
+    return Scenario.model_validate(data)
+
+
+@pytest.fixture(scope="session")
+def paper_path() -> Path:
+    return SCENARIOS / "paper_drive.yaml"
+
+
+@pytest.fixture(scope="session")
+def paper_scenario(paper_path: Path) -> Scenario:
+    from fusionkit.trajectory import load_scenario
+
+    return load_scenario(paper_path)
