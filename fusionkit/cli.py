@@ -98,7 +98,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
         schema = {
             "title": f"fusionkit {args.slot} components",
             "oneOf": [
-                {"title": spec.name, "description": spec.summary, **spec.params.model_json_schema()}
+                {**spec.params.model_json_schema(), "title": spec.name, "description": spec.summary}
                 for spec, _ in registry.specs(args.slot)
             ],
         }

@@ -68,7 +68,10 @@ __all__ = [
     "AidingSource",
     "DampingPolicy",
     "Alignment",
+    "njit",
 ]
+
+from fusionkit._jit import njit  # noqa: E402 - optional compiled kernels for plugins (lazy numba)
 
 #: Marker for hook implementations in plugins (``@hookimpl``).
 hookimpl = pluggy.HookimplMarker("fusionkit")
@@ -445,6 +448,9 @@ class AidingSource(ABC):
     stream: ClassVar[str] = ""
     #: ``"update"`` (an EKF measurement) or ``"damping"`` (drives the control signal in PREDICTION).
     role: str = "update"
+    #: Regimes in which the source measures (``{"FINE"}``, ...); ``None`` = all. Epochs of an
+    #: inactive source are skipped by the navigator and cost nothing.
+    active_modes: frozenset[str] | None = None
 
     def bind(self, data: StreamData | None) -> None:  # noqa: B027 - optional hook
         """Receive the whole stream before the run (vectorise any preparation here)."""

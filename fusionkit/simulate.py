@@ -37,7 +37,6 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
-from scipy.signal import lfilter
 
 from fusionkit import __version__, earth
 from fusionkit.attitude import dcm_from_euler
@@ -144,6 +143,8 @@ def _ar1_block(
     n = w.shape[0]
     if n == 0:
         return w.copy(), (np.zeros(w.shape[1]) if state is None else state)
+    from scipy.signal import lfilter  # lazily: scipy.signal costs ~2 s to import
+
     c = std * math.sqrt(max(1.0 - phi * phi, 0.0))
     out = np.empty_like(w)
     if state is None:

@@ -66,14 +66,29 @@ class Document:
         return self.locs.get((), f"{self.source}:1")
 
 
+class _Loader(yaml.SafeLoader):
+    """:class:`yaml.SafeLoader` that also reads exponent floats without a dot or exponent sign
+    (``1e-6``, ``2.5e3``) as numbers, as YAML 1.2 does; PyYAML's YAML 1.1 rules make them strings."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
 def _construct(node: yaml.Node, loc: Loc, locs: dict[Loc, str], name: str) -> Any:
     locs[loc] = f"{name}:{node.start_mark.line + 1}"
     if isinstance(node, yaml.MappingNode):
         out: dict[Any, Any] = {}
         for key_node, value_node in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
-                raise InputError(f"{name}:{key_node.start_mark.line + 1}: YAML merge keys (<<) are not supported, use extends:")
-            key = yaml.SafeLoader(" ").construct_object(key_node)  # scalars only
+                raise InputError(
+                    f"{name}:{key_node.start_mark.line + 1}: "
+                    "YAML merge keys (<<) are not supported, use extends:"
+                )
+            key = _Loader(" ").construct_object(key_node)  # scalars only
             if not isinstance(key, (str, int, float, bool)) and key is not None:
                 raise InputError(f"{name}:{key_node.start_mark.line + 1}: mapping keys must be scalars")
             if key in out:
@@ -86,7 +101,7 @@ def _construct(node: yaml.Node, loc: Loc, locs: dict[Loc, str], name: str) -> An
         return out
     if isinstance(node, yaml.SequenceNode):
         return [_construct(v, loc + (i,), locs, name) for i, v in enumerate(node.value)]
-    loader = yaml.SafeLoader("")
+    loader = _Loader("")
     try:
         return loader.construct_object(node, deep=True)
     finally:
@@ -118,7 +133,7 @@ def load_yaml(path: Path | str, text: str | None = None) -> Document:
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"{name}: cannot read: {exc}") from None
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_Loader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark else 1
@@ -133,7 +148,7 @@ def load_yaml(path: Path | str, text: str | None = None) -> Document:
 
 
 def _merge(base: Any, over: Any, base_locs: dict[Loc, str], over_locs: dict[Loc, str], loc: Loc) -> Any:
-    if isinstance(base, dict) and isinstance(over, dict):
+    if isinstance(base, dict) and isinstance(over, dict) and not _renamed(base, over):
         out = dict(base)
         for key, value in over.items():
             sub = loc + (key,)
@@ -150,6 +165,11 @@ def _merge(base: Any, over: Any, base_locs: dict[Loc, str], over_locs: dict[Loc,
         del base_locs[key]
     _copy_locs(over_locs, base_locs, loc)
     return over
+
+
+def _renamed(base: dict[Any, Any], over: dict[Any, Any]) -> bool:
+    """A slot that names another plugin replaces the parent's mapping (its params belong to the old one)."""
+    return "name" in over and "name" in base and over["name"] != base["name"]
 
 
 def _copy_locs(src: dict[Loc, str], dst: dict[Loc, str], prefix: Loc) -> None:
@@ -187,7 +207,9 @@ def load_document(path: Path | str, _seen: tuple[Path, ...] = ()) -> Document:
     path = Path(path)
     doc = load_yaml(path)
     if not isinstance(doc.data, dict):
-        raise InputError(f"{doc.where(())}: expected a mapping at the top level, found {type(doc.data).__name__}")
+        raise InputError(
+            f"{doc.where(())}: expected a mapping at the top level, found {type(doc.data).__name__}"
+        )
     real = path.resolve()
     if real in _seen:
         chain = " -> ".join(p.name for p in (*_seen, real))
@@ -228,7 +250,7 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
             raise InputError(f"--set {text}: empty name in the dotted path")
         parts.append(int(part) if part.isdigit() else part)
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = yaml.load(raw, Loader=_Loader) if raw.strip() else None  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         raise InputError(f"--set {text}: value is not valid YAML: {str(exc).splitlines()[0]}") from None
     return parts, value
@@ -254,6 +276,7 @@ def apply_overrides(doc: Document, overrides: Iterable[str]) -> Document:
                 continue
             if not isinstance(node, dict):
                 raise InputError(f"--set {text}: {format_path(tuple(parts[:i]))} is not a mapping")
+            _check_key(text, parts, i, node)
             if part not in node or node[part] is None:
                 node[part] = [] if isinstance(nxt, int) else {}
             node = node[part]
@@ -266,6 +289,7 @@ def apply_overrides(doc: Document, overrides: Iterable[str]) -> Document:
             else:
                 node[last] = value
         elif isinstance(node, dict):
+            _check_key(text, parts, len(parts) - 1, node)
             if last == "name" and "params" in node and node.get("name") != value:
                 node.pop("params")
             node[last] = value
@@ -276,6 +300,18 @@ def apply_overrides(doc: Document, overrides: Iterable[str]) -> Document:
             del locs[key]
         locs[loc] = f"--set {text}"
     return Document(data, locs, doc.source, doc.base_dir)
+
+
+def _check_key(text: str, parts: list[str | int], i: int, node: dict[Any, Any]) -> None:
+    """A list index into an existing mapping is a mistake (``pipeline.aiding.0`` where aiding is
+    keyed by name): say so instead of silently adding the key ``0``."""
+    part = parts[i]
+    if isinstance(part, int) and part not in node and node:
+        keys = ", ".join(str(k) for k in node)
+        raise InputError(
+            f"--set {text}: {format_path(tuple(parts[:i]))} is a mapping, not a list: "
+            f"name one of its keys ({keys}) instead of [{part}]"
+        )
 
 
 def format_path(loc: Loc) -> str:
@@ -340,8 +376,11 @@ def validation_messages(exc: ValidationError, doc: Document) -> list[str]:
             found = ctx.get("tag", None)
             tag_key = ctx.get("discriminator", "'name'").strip("'")
             where = loc + (tag_key,)
-            what = f"unknown plugin {found!r}" if found is not None else f"{tag_key} is required"
-            lines.append(f"{doc.where(where)}: {format_path(where)}: {what}, expected one of {msg}")
+            # union_tag_not_found carries no expected tags: never print an empty "expected one of"
+            what = f"unknown plugin {found!r}" if found is not None else "required, not given"
+            if msg:
+                what += f", expected one of {msg}"
+            lines.append(f"{doc.where(where)}: {format_path(where)}: {what}")
             continue
         msg = err["msg"]
         if msg.startswith("Value error, "):

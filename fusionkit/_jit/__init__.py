@@ -36,9 +36,17 @@ def njit(func: F) -> F:
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         if not compiled:
+            import sys
+
             import numba
 
-            compiled.append(numba.njit(cache=True, nogil=True)(func))
+            dispatcher = numba.njit(cache=True, nogil=True)(func)
+            compiled.append(dispatcher)
+            # callers that look the kernel up on its module (``_k.kernel(...)``) get the
+            # dispatcher itself from now on: no Python wrapper in the hot path
+            module = sys.modules.get(func.__module__)
+            if module is not None and getattr(module, func.__name__, None) is wrapper:
+                setattr(module, func.__name__, dispatcher)
         return compiled[0](*args, **kwargs)
 
     wrapper.__name__ = func.__name__

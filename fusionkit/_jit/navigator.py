@@ -1,0 +1,66 @@
+"""Compiled helpers of the navigation loop (per block and per epoch, never per sample in Python).
+
+Each is a plain loop over float64 arrays; with ``FUSIONKIT_JIT=0`` the same source
+runs as Python (tests hold the two equal).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fusionkit._jit import njit
+
+
+@njit
+def dcm_from_quat1(q: np.ndarray) -> np.ndarray:
+    """``dcm_nb`` (3, 3) of one scalar-first unit quaternion (4,)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out = np.empty((3, 3))
+    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[0, 1] = 2.0 * (x * y - w * z)
+    out[0, 2] = 2.0 * (x * z + w * y)
+    out[1, 0] = 2.0 * (x * y + w * z)
+    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[1, 2] = 2.0 * (y * z - w * x)
+    out[2, 0] = 2.0 * (x * z - w * y)
+    out[2, 1] = 2.0 * (y * z + w * x)
+    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return out
+
+
+@njit
+def compensate_increments(
+    dt: np.ndarray, gyro: np.ndarray, acc: np.ndarray, i0: int, i1: int,
+    gyro_bias: np.ndarray, acc_bias: np.ndarray, dtheta: np.ndarray, dvel: np.ndarray,
+    stats: np.ndarray,
+) -> None:
+    """Increments of samples ``i0..i1-1`` with the bias estimates removed, and block statistics.
+
+    ``dtheta[k] = (gyro[i] - gyro_bias) dt[i]``, ``dvel[k] = (acc[i] - acc_bias) dt[i]``
+    (k = i - i0). ``stats`` (9,) accumulates: [0:3] sum of dvel, [3] sum of dt,
+    [4] max |gyro| over the axes, [5] max |gyro_z|, [6] sum |acc|, [7] sum |acc|^2,
+    [8] number of samples.
+    """
+    for i in range(i0, i1):
+        k = i - i0
+        d = dt[i]
+        na2 = 0.0
+        for a in range(3):
+            g = gyro[i, a]
+            f = acc[i, a]
+            dtheta[k, a] = (g - gyro_bias[a]) * d
+            dv = (f - acc_bias[a]) * d
+            dvel[k, a] = dv
+            stats[a] += dv
+            ag = abs(g)
+            if ag > stats[4]:
+                stats[4] = ag
+            na2 += f * f
+        if abs(gyro[i, 2]) > stats[5]:
+            stats[5] = abs(gyro[i, 2])
+        stats[6] += math.sqrt(na2)
+        stats[7] += na2
+        stats[3] += d
+        stats[8] += 1.0

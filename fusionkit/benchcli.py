@@ -1,0 +1,115 @@
+"""``fusionkit bench``: speed and memory of the hot paths, measured the same way every time.
+
+- mechanization: :func:`fusionkit.bench.bench_mechanization` (one big call and
+  navigator-like blocks of 100 samples), compile time excluded;
+- navigator: the whole navigator (alignment, EKF, damping, aiding) on a
+  simulated drive of ``--duration-s`` seconds, metrics-only (no files), run in a
+  fresh subprocess so that its peak RSS is its own;
+- readers: the native IMU CSV reader on a generated file.
+
+Figures are IMU samples per second of wall time on one core, and peak RSS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from fusionkit._jit import path_name
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> dict[str, Any]:
+    """Run the paper pipeline on a simulated drive of ``duration_s`` seconds, metrics-only."""
+    from fusionkit.config import load_config
+    from fusionkit.pipeline import run_loaded
+
+    root = Path(__file__).resolve().parent.parent
+    cfg = root / "configs" / "bench.yaml"
+    sets = [f"inputs.simulate.duration_s={duration_s}", *(overrides or [])]
+    warm = load_config(cfg, [*sets[1:], "inputs.simulate.duration_s=240"])
+    run_loaded(warm, None)  # compile and warm caches (excluded from the figure)
+    loaded = load_config(cfg, sets)
+    rss0 = _rss_mb()
+    t0 = time.perf_counter()
+    report = run_loaded(loaded, None)
+    wall = time.perf_counter() - t0
+    n = report["counts"]["imu_samples"]
+    return {
+        "what": "navigator",
+        "duration_s": duration_s,
+        "imu_samples": n,
+        "wall_s": round(wall, 3),
+        "samples_per_s": round(n / wall),
+        "epochs": report["counts"]["epochs"],
+        "peak_rss_mb": round(_rss_mb(), 1),
+        "rss_before_run_mb": round(rss0, 1),
+        "path": path_name(),
+    }
+
+
+def bench_readers(n_lines: int = 2_000_000) -> dict[str, Any]:
+    """Native IMU CSV reader throughput on a generated file of ``n_lines`` lines."""
+    import numpy as np
+
+    try:
+        from fusionkit.csvio import iter_numeric_csv
+    except ImportError:
+        return {"what": "readers", "skipped": "fusionkit.csvio not available"}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "imu.csv"
+        rng = np.random.default_rng(0)
+        with open(path, "w") as fh:
+            fh.write("t,gx_radps,gy_radps,gz_radps,ax_mps2,ay_mps2,az_mps2\n")
+            for i in range(0, n_lines, 200_000):
+                k = min(200_000, n_lines - i)
+                a = np.column_stack([(np.arange(i, i + k) + 1) * 0.01, rng.normal(size=(k, 6))])
+                np.savetxt(fh, a, fmt="%.9f", delimiter=",")
+        t0 = time.perf_counter()
+        rows = 0
+        for block in iter_numeric_csv(path, 7, skip_header=1):
+            rows += len(block[1])
+        wall = time.perf_counter() - t0
+        size = path.stat().st_size
+    return {"what": "readers", "lines": rows, "wall_s": round(wall, 3), "lines_per_s": round(rows / wall),
+            "mb_per_s": round(size / 1e6 / wall, 1), "peak_rss_mb": round(_rss_mb(), 1)}
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    results = []
+    if args.what in ("all", "mechanization"):
+        from fusionkit.bench import bench_mechanization
+
+        results.append({"what": "mechanization", **bench_mechanization(n_samples=args.samples)})
+    if args.what in ("all", "navigator"):
+        # a fresh process, so that the peak RSS is the navigator's own
+        cmd = [sys.executable, "-m", "fusionkit.benchcli", "navigator", str(args.duration_s),
+               json.dumps(list(args.overrides))]
+        out = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
+        if out.returncode != 0:
+            raise RuntimeError(f"navigator bench failed: {out.stderr.strip().splitlines()[-1:]}")
+        results.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    if args.what in ("all", "readers"):
+        results.append(bench_readers())
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        for r in results:
+            print(" ".join(f"{k}={v}" for k, v in r.items()))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - the subprocess of cmd_bench
+    if sys.argv[1] == "navigator":
+        print(json.dumps(bench_navigator(float(sys.argv[2]), json.loads(sys.argv[3]))))
