@@ -31,30 +31,53 @@ def _rss_mb() -> float:
 
 
 def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> dict[str, Any]:
-    """Run the paper pipeline on a simulated drive of ``duration_s`` seconds, metrics-only."""
+    """The navigator alone (alignment, EKF, damping, aiding; no file output) on a simulated drive.
+
+    The drive is simulated first, in memory, and not timed; the figure is IMU samples per
+    second of the navigation loop, by wall clock and by process CPU time (steadier on a
+    shared machine).
+    """
     from fusionkit.config import load_config
-    from fusionkit.pipeline import run_loaded
+    from fusionkit.pipeline import Navigator, _Output, _outage_windows, assemble, load_inputs
 
     root = Path(__file__).resolve().parent.parent
-    cfg = root / "configs" / "bench.yaml"
-    sets = [f"inputs.simulate.duration_s={duration_s}", *(overrides or [])]
-    warm = load_config(cfg, [*sets[1:], "inputs.simulate.duration_s=240"])
-    run_loaded(warm, None)  # compile and warm caches (excluded from the figure)
-    loaded = load_config(cfg, sets)
+    cfg_path = root / "configs" / "bench.yaml"
+
+    def prepared(sets: list[str]) -> tuple[Any, Any, Any]:
+        loaded = load_config(cfg_path, sets)
+        asm = assemble(loaded.model, loaded.registry, loaded.doc.base_dir)
+        inputs = load_inputs(asm)
+        inputs.imu_blocks = list(inputs.imu_blocks)  # materialised: simulation is not timed
+        return loaded, asm, inputs
+
+    extra = list(overrides or [])
+    _, asm, inputs = prepared(["inputs.simulate.duration_s=240", *extra])
+    Navigator(asm, inputs, [], _Output(None, asm.config), None).run()  # compile, warm caches
+    t_sim = time.perf_counter()
+    _, asm, inputs = prepared([f"inputs.simulate.duration_s={duration_s}", *extra])
+    t_sim = time.perf_counter() - t_sim
     rss0 = _rss_mb()
+    windows = _outage_windows(asm.config, inputs)
+    nav = Navigator(asm, inputs, windows, _Output(None, asm.config), None)
+    c0 = time.process_time()
     t0 = time.perf_counter()
-    report = run_loaded(loaded, None)
+    report = nav.run()
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     n = report["counts"]["imu_samples"]
     return {
         "what": "navigator",
         "duration_s": duration_s,
         "imu_samples": n,
-        "wall_s": round(wall, 3),
-        "samples_per_s": round(n / wall),
         "epochs": report["counts"]["epochs"],
-        "peak_rss_mb": round(_rss_mb(), 1),
+        "wall_s": round(wall, 3),
+        "cpu_s": round(cpu, 3),
+        "samples_per_s": round(n / wall),
+        "samples_per_cpu_s": round(n / cpu),
+        "us_per_epoch": round(1e6 * cpu / max(report["counts"]["epochs"], 1), 1),
+        "simulation_s": round(t_sim, 3),
         "rss_before_run_mb": round(rss0, 1),
+        "peak_rss_mb": round(_rss_mb(), 1),
         "path": path_name(),
     }
 

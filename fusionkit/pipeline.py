@@ -41,6 +41,7 @@ from fusionkit.plugin import (
     Mechanization,
     StreamData,
 )
+from fusionkit.textout import format_fixed
 
 __all__ = [
     "MODES",
@@ -263,8 +264,8 @@ class _Output:
         self._last_bin = -math.inf
         self._last_mbin = -math.inf
         if out_dir is not None:
-            self.fh = open(out_dir / "trajectory.csv", "w", encoding="ascii", newline="\n")
-            self.fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+            self.fh = open(out_dir / "trajectory.csv", "wb")
+            self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
 
     def _thin(self, t: np.ndarray, rate: float | None, last: float) -> tuple[np.ndarray, float]:
         if rate is None or len(t) == 0:
@@ -293,7 +294,7 @@ class _Output:
         table = np.column_stack(
             [t[m], np.degrees(sel[:, 0]), np.degrees(sel[:, 1]), sel[:, 2], sel[:, 3:6], rpy[:, :2], yaw]
         )
-        self.fh.write(_format_rows(table, mode[m]))
+        self.fh.write(format_fixed(table, _DECIMALS, mode[m], MODES))
         self.rows += int(m.sum())
 
     def close(self) -> None:
@@ -313,14 +314,9 @@ class _Output:
         }
 
 
-_ROW_FMT = "%.3f,%.9f,%.9f,%.3f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,"
-
-
-def _format_rows(table: np.ndarray, mode: np.ndarray) -> str:
-    names = np.asarray(MODES)[mode.astype(int)]
-    fmt = _ROW_FMT
-    lines = [fmt % tuple(r) + name for r, name in zip(table.tolist(), names.tolist())]
-    return "\n".join(lines) + "\n"
+#: Decimals of trajectory.csv's numeric columns (t 1 ms, lat/lon 1e-9 deg ~ 0.1 mm, h 1 mm, v 0.1 mm/s,
+#: angles 1e-4 deg), written by the compiled fixed-point formatter (byte-identical to ``'%.*f'``).
+_DECIMALS = (3, 9, 9, 3, 4, 4, 4, 4, 4, 4)
 
 
 @dataclass
@@ -732,9 +728,13 @@ class Navigator:
             self.counts["gps_rejected"] += 1
         if n_rej < self.cfg.filter.recovery_rejections or not math.isfinite(shock):
             return False
-        # recovery: a real jump would lock the filter out forever; widen P until it fits, then accept
-        self._event(meas.t, "gate recovery", source=key, rejections=n_rej)
-        self.P = self.P * (shock / th)
+        # recovery: a real jump would lock the filter out forever. Widen the navigation-state
+        # covariance (correlations kept) until the innovation is typical, then accept it.
+        from fusionkit.kalman import inflate_to_fit
+
+        nu = z - H @ self.x
+        self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self._nav_idx)
+        self._event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha)
         self.x, self.P, shock, ok = _kk.epoch_step(self.x, self.P, self._I, self._Z, self._G0, self._u0,
                                                    np.ascontiguousarray(z, dtype=np.float64),
                                                    np.ascontiguousarray(H, dtype=np.float64),
@@ -745,8 +745,6 @@ class Navigator:
     def _feedback(self) -> None:
         x = self.x
         nav_idx = self._nav_idx
-        if not x[nav_idx].any():
-            return
         self.nav = self.model.correct(self.nav, x)
         x[nav_idx] = 0.0
 
@@ -803,7 +801,8 @@ class Navigator:
                 LK = LKd * dt_e
                 self.P = A @ self.P @ A.T + var * (LK @ LK.T)
                 self._apply_control(u, dt_e)
-            else:
+            elif self.feedback == "output":
+                # with reset feedback the navigation errors are zero after every epoch, so u = 0
                 u = -K_u @ self.x
                 if u.any():
                     source_code = 1

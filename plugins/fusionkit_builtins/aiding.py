@@ -232,6 +232,8 @@ class Odometer(AidingSource):
         self.role = params.role
         spec = getattr(ctx.sensors, "odometer", None)
         self.std = params.speed_std_mps or max(float(getattr(spec, "speed_std_mps", 0.05)), 0.01)
+        # the scale-factor uncertainty (1-sigma fraction) enters R in proportion to the speed
+        self.scale_std = float(spec.si().scale_error) if spec is not None else 0.0
         self.counts: dict[str, int] = {}
         self.t = np.zeros(0)
         self.speed = np.zeros(0)
@@ -241,14 +243,18 @@ class Odometer(AidingSource):
             return
         t, s = data.t, data.columns["speed_mps"]
         if len(t) > 1:
-            # thin to rate_hz by averaging the samples of each bin (noise falls accordingly)
+            # thin to rate_hz by averaging the samples of each bin (white noise falls by sqrt(k));
+            # each sample averages the interval ending at its t, so a bin's mean belongs to the
+            # middle of the bin, not to its end
             dt = float(np.median(np.diff(t)))
             k = max(1, int(round(1.0 / (self.p.rate_hz * dt))))
             if k > 1:
                 m = (len(t) // k) * k
-                t = t[k - 1 : m : k]
+                t = t[:m].reshape(-1, k).mean(axis=1) - 0.5 * dt
                 s = s[:m].reshape(-1, k).mean(axis=1)
                 self.std = self.std / math.sqrt(k)
+            else:
+                t = t - 0.5 * dt
         self.t, self.speed = t, s
 
     def epochs(self) -> np.ndarray | None:
@@ -280,7 +286,7 @@ class Odometer(AidingSource):
         H[:, iv[3] : iv[3] + 3] = hphi
         z = vel_b[:m].copy()
         z[0] -= s
-        var = [self.std**2] + [self.p.nhc_std_mps**2] * (m - 1)
+        var = [self.std**2 + (self.scale_std * s) ** 2] + [self.p.nhc_std_mps**2] * (m - 1)
         return Measurement(z, H, np.diag(var), "odometer", float(self.t[k]))
 
 

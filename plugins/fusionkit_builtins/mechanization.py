@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import Field
 
 from fusionkit import strapdown
+from fusionkit._jit import strapdown as _ks
 from fusionkit.plugin import BuildContext, ComponentSpec, Mechanization, Params, hookimpl
 
 
@@ -51,6 +52,9 @@ class StancicDualRate(Mechanization):
             hold_height=bool(params.hold_height),
         )
         self._carry: np.ndarray | None = None
+        self._order = int(self.cfg.coning_order)
+        self._ratio = int(self.cfg.low_rate_ratio)
+        self._hold = bool(self.cfg.hold_height)
 
     def propagate(
         self,
@@ -65,6 +69,20 @@ class StancicDualRate(Mechanization):
         The first call after construction or :meth:`reset` starts without coning
         history; later calls continue the previous block seamlessly.
         """
+        if (
+            out is not None
+            and self._carry is not None
+            and _fast_ok(nav, dt, dtheta_b, dvel_b, out)
+        ):
+            # the navigator's hot path: arrays already float64 and C-contiguous, so call the
+            # compiled kernel without the checks of strapdown.propagate (same arithmetic)
+            nav_end = np.empty(10)
+            status = _ks.propagate_kernel(
+                nav, dt, dtheta_b, dvel_b, out, True, self._carry, self._order, self._ratio,
+                self._hold, nav_end,
+            )
+            if status == 0 and dt.shape[0]:
+                return nav_end
         nav_end, self._carry = strapdown.propagate(
             nav, dt, dtheta_b, dvel_b, out, self._carry, self.cfg
         )
@@ -73,6 +91,12 @@ class StancicDualRate(Mechanization):
     def reset(self) -> None:
         """Drop the sample history (after a data gap or a restart)."""
         self._carry = None
+
+
+def _fast_ok(*arrays: np.ndarray) -> bool:
+    return all(
+        isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous for a in arrays
+    )
 
 
 def make_stancic(params: StancicParams, ctx: BuildContext) -> StancicDualRate:
