@@ -83,8 +83,8 @@ def get_plugin_manager(
             name, obj = item if isinstance(item, tuple) else (getattr(item, "__name__", f"plugin{i}"), item)
             if name in blocked:
                 continue
-            pm.register(obj, name=name)
             providers[name] = Provider(name, "<test>", "0")
+            _register(pm, obj, name, providers[name])
     else:
         for ep in sorted(md.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
             dist = ep.dist.name if ep.dist is not None else "<unknown>"
@@ -104,14 +104,27 @@ def get_plugin_manager(
                     f"plugin {ep.name!r} ({ep.value}) from distribution {dist} {version} failed to load: "
                     f"{type(exc).__name__}: {exc}"
                 ) from None
-            pm.register(obj, name=ep.name)
             providers[ep.name] = Provider(ep.name, dist, version)
+            _register(pm, obj, ep.name, providers[ep.name])
     try:
         pm.check_pending()
     except pluggy.PluginValidationError as exc:
-        raise PluginError(f"plugin {exc.plugin!r}: {exc}") from None
+        name = pm.get_name(exc.plugin) or "?"
+        who = providers.get(name, name)
+        what = str(exc).replace(f" in plugin {exc.plugin!r}", "")
+        hooks = ", ".join(sorted(n for n in dir(hookspecs) if n.startswith("fusionkit_")))
+        raise PluginError(f"plugin {who}: {what}, expected one of {hooks}") from None
     pm.fusionkit_providers = providers  # type: ignore[attr-defined]
     return pm
+
+
+def _register(pm: pluggy.PluginManager, obj: Any, name: str, provider: Provider) -> None:
+    """``pm.register`` with pluggy's (multi-line) validation error turned into one PluginError line."""
+    try:
+        pm.register(obj, name=name)
+    except pluggy.PluginValidationError as exc:
+        detail = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        raise PluginError(f"plugin {provider}: {detail}") from None
 
 
 class Registry:
@@ -125,11 +138,16 @@ class Registry:
             plugin_name = pm.get_name(impl.plugin) or "?"
             provider = self.providers.get(plugin_name, Provider(plugin_name, "?", "?"))
             try:
-                specs = impl.function()
+                specs: Any = impl.function()
             except Exception as exc:  # noqa: BLE001
                 raise PluginError(
                     f"plugin {provider}: fusionkit_register_components failed: {type(exc).__name__}: {exc}"
                 ) from None
+            if specs is not None and not isinstance(specs, (list, tuple)):
+                raise PluginError(
+                    f"plugin {provider}: fusionkit_register_components returned {type(specs).__name__}, "
+                    "expected a list of ComponentSpec"
+                )
             for spec in specs or []:
                 self._add(spec, provider)
         self._specs = dict(sorted(self._specs.items()))

@@ -918,8 +918,9 @@ def _outage_windows(cfg: Any, inputs: Inputs) -> list[tuple[float, float]]:
         if ref is not None:
             ref_d = {"t": ref.t, **ref.columns}
         protocols = cfg.outage_protocol if isinstance(cfg.outage_protocol, list) else [cfg.outage_protocol]
-        for proto in protocols:
-            windows += [(float(a), float(b)) for a, b in resolve_outages(dict(proto), t_gps, ref_d)]
+        if ref_d is None and gps is not None:
+            ref_d = {"t": gps.t, **gps.columns}  # real data: the GNSS track tells manoeuvres apart
+        windows += [(float(a), float(b)) for a, b in resolve_outages(protocols, t_gps, ref_d, where="outage_protocol")]
     return sorted(windows)
 
 
@@ -1065,13 +1066,20 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
         f"{report['runtime_s']:.2f} s, {report['imu_samples_per_s']:.0f} IMU samples/s",
     ]
     metrics = report.get("metrics") or {}
+
+    def f(value: Any, digits: int) -> str:
+        return "n/a" if value is None else f"{value:.{digits}f}"
+
     for i, w in enumerate(metrics.get("windows", [])):
         lines.append(
-            f"outage {i + 1} [{w['t0']:.0f}, {w['t1']:.0f}] s: RMS N {w['rms_n_m']:.2f} m, E {w['rms_e_m']:.2f} m, "
-            f"VN {w['rms_vn_mps']:.3f} m/s, VE {w['rms_ve_mps']:.3f} m/s, max horizontal {w['max_h_m']:.2f} m"
+            f"outage {i + 1} [{w['t0']:.0f}, {w['t1']:.0f}] s: RMS N {f(w.get('rms_n_m'), 2)} m, "
+            f"E {f(w.get('rms_e_m'), 2)} m, VN {f(w.get('rms_vn_mps'), 3)} m/s, VE {f(w.get('rms_ve_mps'), 3)} m/s, "
+            f"max horizontal {f(w.get('max_h_m'), 2)} m, at the end {f(w.get('end_h_m'), 2)} m"
         )
     whole = metrics.get("whole") or {}
-    if "rms_h_m" in whole:
-        lines.append(f"whole run: horizontal RMS {whole['rms_h_m']:.2f} m, vertical RMS {whole.get('rms_v_m', float('nan')):.2f} m")
+    if whole.get("rms_h_m") is not None:
+        lines.append(
+            f"whole run: horizontal RMS {f(whole.get('rms_h_m'), 2)} m, vertical RMS {f(whole.get('rms_v_m'), 2)} m"
+        )
     return lines
 
