@@ -378,6 +378,11 @@ class Navigator:
         names = ("dVn", "dVe", "dVd", "phiN", "phiE", "phiD", "dlat", "dlon", "dh")
         self._nav_idx = np.array([self.model.index(nm) for nm in names])
         self._iv_ne = [self.model.index("dVn"), self.model.index("dVe")]
+        self._bias: tuple[np.ndarray, np.ndarray] | None = None
+        from fusionkit.errormodel import Stancic15
+
+        # the core's error models share one compiled correction; others go through their method
+        self._fast_correct = isinstance(self.model, Stancic15) and type(self.model).correct is Stancic15.correct
         self._buf_theta = np.empty((0, 3))
         self._buf_vel = np.empty((0, 3))
         self.stats = np.zeros(9)
@@ -585,11 +590,12 @@ class Navigator:
                    out: np.ndarray, modes: np.ndarray) -> None:
         """Mechanize samples ``i0..i1-1`` in one call, with the current sensor-error estimates removed."""
         k = i1 - i0
-        gb, ab = self.model.sensor_errors(self.nav, self.x)
+        if self._bias is None:  # the sensor-error estimate changes only at an update
+            gb, ab = self.model.sensor_errors(self.nav, self.x)
+            self._bias = (self.gyro_cal + gb, self.acc_cal + ab)
         dtheta = self._buf_theta[:k]
         dvel = self._buf_vel[:k]
-        _nk.compensate_increments(dt, gyro, acc, i0, i1, self.gyro_cal + gb, self.acc_cal + ab,
-                                  dtheta, dvel, self.stats)
+        _nk.compensate_increments(dt, gyro, acc, i0, i1, self._bias[0], self._bias[1], dtheta, dvel, self.stats)
         self.nav = self.asm.mechanization.propagate(self.nav, dt[i0:i1], dtheta, dvel, out[i0:i1])
         if self.feedback == "output":
             self._correct_rows(out[i0:i1])
@@ -701,6 +707,7 @@ class Navigator:
             return
         Phi, Qd = self._pending
         self._pending = None
+        self._bias = None
         self.x, self.P, _, _ = _kk.epoch_step(self.x, self.P, Phi, Qd, self._G0, self._u0,
                                               self._z0, self._H0, self._R0, math.inf)
 
@@ -716,6 +723,7 @@ class Navigator:
                                          np.ascontiguousarray(H, dtype=np.float64),
                                          np.ascontiguousarray(R, dtype=np.float64), th)
         self.x, self.P = x, P  # the update, or the prediction alone when rejected
+        self._bias = None
         if math.isfinite(shock):
             self.nis.setdefault(key, []).append(shock / dim)
         if ok:
@@ -744,9 +752,12 @@ class Navigator:
 
     def _feedback(self) -> None:
         x = self.x
-        nav_idx = self._nav_idx
-        self.nav = self.model.correct(self.nav, x)
-        x[nav_idx] = 0.0
+        if self._fast_correct:
+            self.nav = _kk.correct_nav(self.nav, x)  # the core models' compiled eqs. 14-15
+        else:
+            self.nav = self.model.correct(self.nav, x)
+        x[self._nav_idx] = 0.0
+        self._bias = None
 
     def _gnss_heading(self, src: Any, k: int) -> None:
         vel = getattr(src, "vel", None)
@@ -772,6 +783,7 @@ class Navigator:
             self.P[:, i] = 0.0
             self.P[i, i] = 0.3**2
         self.heading_pending = False
+        self._bias = None
         self._event(float(src.t[k]), "heading from GNSS course", yaw_deg=math.degrees(rpy[2]), speed_mps=speed)
 
     def _damping(self, t: float, dt_e: float, dcm_nb: np.ndarray, f_n: np.ndarray, gps_applied: bool) -> None:
@@ -798,6 +810,7 @@ class Navigator:
                 A = self._I.copy()
                 A[:, iv] -= LKd * dt_e
                 self.x = A @ self.x
+                self._bias = None
                 LK = LKd * dt_e
                 self.P = A @ self.P @ A.T + var * (LK @ LK.T)
                 self._apply_control(u, dt_e)
@@ -807,6 +820,7 @@ class Navigator:
                 if u.any():
                     source_code = 1
                     self.x = self.x + (L @ u) * dt_e  # a known input: the estimate follows the INS
+                    self._bias = None
                     self._apply_control(u, dt_e)
         if self.keep_gains:
             self.gain_log.append((t, k1, k2, source_code))
