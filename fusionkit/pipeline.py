@@ -196,7 +196,11 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
         if entry is None:
             continue
         reader = _reader(asm.registry, entry, asm.ctx)
-        data = _adjust(reader.read(Path(entry.path), stream), entry)
+        if stream == "reference":
+            # a truth file can be as long as the IMU's: read in blocks, keep 10 Hz (metrics' rate)
+            data = _adjust(_thinned(reader.iter_blocks(Path(entry.path), stream, block_rows), 10.0), entry)
+        else:
+            data = _adjust(reader.read(Path(entry.path), stream), entry)
         streams[stream] = data
         files[stream] = _sha256(Path(entry.path))
         if data.counts:
@@ -213,6 +217,22 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
             yield _adjust(block, imu_entry)
 
     return Inputs(imu_iter(), streams, files, counts)
+
+
+def _thinned(blocks: Iterable[StreamData], rate_hz: float) -> StreamData:
+    """Concatenate blocks keeping at most one row per 1/rate_hz bin (the first of each)."""
+    parts = []
+    last = -math.inf
+    for block in blocks:
+        if len(block) == 0:
+            continue
+        bins = np.floor(block.t * rate_hz + 1e-9)
+        keep = bins != np.concatenate(([last], bins[:-1]))
+        last = float(bins[-1])
+        parts.append(block.select(keep))
+    if not parts:
+        raise InputError("inputs.reference: no samples")
+    return _concat(parts)
 
 
 def _blocks(data: StreamData, rows: int) -> Iterator[StreamData]:
@@ -253,7 +273,7 @@ def _chi2_threshold(prob: float, dim: int) -> float:
 class _Output:
     """Writes trajectory.csv (and friends) in blocks; keeps a thinned copy for metrics."""
 
-    def __init__(self, out_dir: Path | None, cfg: Any, metrics_rate_hz: float = 10.0):
+    def __init__(self, out_dir: Path | None, cfg: Any, metrics_rate_hz: float | None = 10.0):
         self.out_dir = out_dir
         self.rate = cfg.output.rate_hz
         self.metrics_rate = metrics_rate_hz
@@ -279,10 +299,10 @@ class _Output:
 
         if len(t) == 0:
             return
-        mm, self._last_mbin = self._thin(t, self.metrics_rate, self._last_mbin)
-        rows = np.column_stack([t, nav])
-        self.keep.append(rows[mm])
-        self.keep_mode.append(mode[mm])
+        if self.metrics_rate is not None:
+            mm, self._last_mbin = self._thin(t, self.metrics_rate, self._last_mbin)
+            self.keep.append(np.column_stack([t[mm], nav[mm]]))
+            self.keep_mode.append(mode[mm])
         if self.fh is None:
             return
         m, self._last_bin = self._thin(t, self.rate, self._last_bin)
@@ -361,6 +381,7 @@ class Navigator:
         self.nis: dict[str, list[float]] = {}
         self.gain_log: list[tuple[float, float, float, int]] = []
         self.states_rows: list[np.ndarray] = []
+        self._states_started = False
         self.consecutive_rejects: dict[str, int] = {}
         self.gate_prob = self.cfg.filter.gate_probability
         self._thresholds: dict[int, float] = {}
@@ -697,9 +718,25 @@ class Navigator:
         if self.keep_states:
             sig = np.sqrt(np.clip(np.diag(self.P), 0, None))
             self.states_rows.append(np.concatenate(([t_state], self.x, sig)))
+            if len(self.states_rows) >= 4096:
+                self._flush_states()
         if dt_e > 0:
             self.t_last = t_state
         st[:] = 0.0
+
+    def _flush_states(self) -> None:
+        """Append the buffered rows of states.csv (written in blocks, never held whole)."""
+        if not self.states_rows or self.out_dir is None:
+            return
+        path = self.out_dir / "states.csv"
+        new = not self._states_started
+        with open(path, "w" if new else "a") as fh:
+            if new:
+                names = self.model.state_names
+                fh.write(",".join(["t", *names, *(f"sigma_{n}" for n in names)]) + "\n")
+            np.savetxt(fh, np.array(self.states_rows), delimiter=",", fmt="%.9g")
+        self._states_started = True
+        self.states_rows = []
 
     def _predict(self) -> None:
         """Apply the pending prediction of this epoch (no measurement)."""
@@ -970,7 +1007,8 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     inputs = load_inputs(asm)
     windows = _outage_windows(cfg, inputs)
     pm.hook.fusionkit_run_started(config=loaded.data, out_dir=out_dir)
-    out = _Output(out_dir, cfg)
+    scored = inputs.streams.get("reference") is not None or bool(windows)
+    out = _Output(out_dir, cfg, metrics_rate_hz=10.0 if scored else None)
     nav = Navigator(asm, inputs, windows, out, out_dir)
     try:
         report = nav.run()
@@ -1003,11 +1041,7 @@ def _write_outputs(out_dir: Path, loaded: Any, nav: Navigator, inputs: Inputs, r
     resolved = yaml.safe_dump(loaded.data, sort_keys=False)
     (out_dir / "resolved.yaml").write_text(resolved)
     (out_dir / "report.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
-    if nav.cfg.output.states and nav.states_rows:
-        names = nav.model.state_names
-        header = ["t", *names, *(f"sigma_{s}" for s in names)]
-        np.savetxt(out_dir / "states.csv", np.array(nav.states_rows), delimiter=",", header=",".join(header),
-                   comments="", fmt="%.9g")
+    nav._flush_states()
     if nav.cfg.output.events:
         with open(out_dir / "events.csv", "w") as fh:
             fh.write("t,event,detail\n")
