@@ -38,7 +38,7 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
     shared machine).
     """
     from fusionkit.config import load_config
-    from fusionkit.pipeline import Navigator, _Output, _outage_windows, assemble, load_inputs
+    from fusionkit.pipeline import Navigator, _outage_windows, _Output, assemble, load_inputs
 
     root = Path(__file__).resolve().parent.parent
     cfg_path = root / "configs" / "bench.yaml"
@@ -105,8 +105,14 @@ def bench_readers(n_lines: int = 2_000_000) -> dict[str, Any]:
             rows += len(block[1])
         wall = time.perf_counter() - t0
         size = path.stat().st_size
-    return {"what": "readers", "lines": rows, "wall_s": round(wall, 3), "lines_per_s": round(rows / wall),
-            "mb_per_s": round(size / 1e6 / wall, 1), "peak_rss_mb": round(_rss_mb(), 1)}
+    return {
+        "what": "readers",
+        "lines": rows,
+        "wall_s": round(wall, 3),
+        "lines_per_s": round(rows / wall),
+        "mb_per_s": round(size / 1e6 / wall, 1),
+        "peak_rss_mb": round(_rss_mb(), 1),
+    }
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -117,8 +123,14 @@ def cmd_bench(args: argparse.Namespace) -> int:
         results.append({"what": "mechanization", **bench_mechanization(n_samples=args.samples)})
     if args.what in ("all", "navigator"):
         # a fresh process, so that the peak RSS is the navigator's own
-        cmd = [sys.executable, "-m", "fusionkit.benchcli", "navigator", str(args.duration_s),
-               json.dumps(list(args.overrides))]
+        cmd = [
+            sys.executable,
+            "-m",
+            "fusionkit.benchcli",
+            "navigator",
+            str(args.duration_s),
+            json.dumps(list(args.overrides)),
+        ]
         out = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
         if out.returncode != 0:
             raise RuntimeError(f"navigator bench failed: {out.stderr.strip().splitlines()[-1:]}")

@@ -25,12 +25,22 @@ class _Parser(argparse.ArgumentParser):
 def _common(p: argparse.ArgumentParser, sets: bool = True) -> None:
     if sets:
         p.add_argument(
-            "--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
+            "--set",
+            dest="overrides",
+            action="append",
+            default=[],
+            metavar="PATH=VALUE",
             help="override a config value (dotted path, value parsed as YAML); repeatable",
         )
     p.add_argument("--disable", action="append", default=[], metavar="PLUGIN", help="do not load this plugin")
-    p.add_argument("-p", dest="pflags", action="append", default=[], metavar="no:PLUGIN",
-                   help="pytest-style block: -p no:NAME")
+    p.add_argument(
+        "-p",
+        dest="pflags",
+        action="append",
+        default=[],
+        metavar="no:PLUGIN",
+        help="pytest-style block: -p no:NAME",
+    )
     p.add_argument("--debug", action="store_true", help="show tracebacks of unexpected failures")
 
 
@@ -51,8 +61,12 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     registry = get_registry(disable=_disabled(args))
     rows = [
         {
-            "slot": spec.slot, "name": spec.name, "plugin": prov.plugin, "distribution": prov.dist,
-            "version": prov.version, "summary": spec.summary,
+            "slot": spec.slot,
+            "name": spec.name,
+            "plugin": prov.plugin,
+            "distribution": prov.dist,
+            "version": prov.version,
+            "summary": spec.summary,
         }
         for spec, prov in registry.specs()
     ]
@@ -109,8 +123,9 @@ def cmd_schema(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from fusionkit.pipeline import run_config
 
-    report = run_config(Path(args.config), args.overrides, Path(args.out), disable=_disabled(args),
-                        argv=list(sys.argv))
+    report = run_config(
+        Path(args.config), args.overrides, Path(args.out), disable=_disabled(args), argv=list(sys.argv)
+    )
     from fusionkit.pipeline import summary_lines
 
     for line in summary_lines(report):
@@ -133,7 +148,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_ablate(args: argparse.Namespace) -> int:
     from fusionkit.ablate import cmd_ablate as run
 
-    return int(run(Path(args.file), Path(args.out), args.backend, args.scheduler, args.workers, args.overrides))
+    return int(
+        run(Path(args.file), Path(args.out), args.backend, args.scheduler, args.workers, args.overrides)
+    )
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -250,8 +267,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - the one place unexpected failures are caught
         if debug:
             raise
-        print(f"fusionkit: unexpected failure: {type(exc).__name__}: {exc} (run with --debug for a traceback)",
-              file=sys.stderr)
+        print(
+            f"fusionkit: unexpected failure: {type(exc).__name__}: {exc} (run with --debug for a traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -63,7 +63,17 @@ MODES = ("INIT", "COARSE", "FINE", "NAV", "PRED")
 _INIT, _COARSE, _FINE, _NAV, _PRED = range(5)
 
 TRAJECTORY_COLUMNS = (
-    "t", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "roll_deg", "pitch_deg", "yaw_deg", "mode",
+    "t",
+    "lat_deg",
+    "lon_deg",
+    "h_m",
+    "vn_mps",
+    "ve_mps",
+    "vd_mps",
+    "roll_deg",
+    "pitch_deg",
+    "yaw_deg",
+    "mode",
 )
 
 
@@ -111,7 +121,9 @@ def assemble(config: Any, registry: Any, base_dir: Path) -> Assembled:
         aiding[key] = build("aiding", entry, cls_stream)
     ctx = BuildContext(config.sensors, base_dir, config.seed, _options_for(config, ""))
     return Assembled(
-        config, registry, ctx,
+        config,
+        registry,
+        ctx,
         build("imu_model", pipe.imu_model, "imu"),
         build("mechanization", pipe.mechanization, "imu"),
         build("error_model", pipe.error_model),
@@ -182,11 +194,13 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
 
         simcfg = cfg.inputs.simulate
         seed = simcfg.seed if simcfg.seed is not None else cfg.seed
-        sim = simulate_from_config(Path(simcfg.scenario), cfg.sensors, seed, simcfg.duration_s, list(simcfg.set))
-        streams = {k: v for k, v in sim.streams.items() if k != "imu"}
+        sim = simulate_from_config(
+            Path(simcfg.scenario), cfg.sensors, seed, simcfg.duration_s, list(simcfg.set)
+        )
+        sim_streams = {k: v for k, v in sim.streams.items() if k != "imu"}
         imu = sim.streams["imu"]
-        files = {"scenario": _sha256(Path(cfg.inputs.simulate.scenario))}
-        return Inputs(_blocks(imu, block_rows), streams, files, {}, list(sim.events))
+        sim_files = {"scenario": _sha256(Path(cfg.inputs.simulate.scenario))}
+        return Inputs(_blocks(imu, block_rows), sim_streams, sim_files, {}, list(sim.events))
     streams: dict[str, StreamData] = {}
     files: dict[str, str] = {}
     counts: dict[str, dict[str, int]] = {}
@@ -328,8 +342,12 @@ class _Output:
         rows = np.concatenate(self.keep) if self.keep else np.zeros((0, 11))
         modes = np.concatenate(self.keep_mode) if self.keep_mode else np.zeros(0, np.int8)
         return {
-            "t": rows[:, 0], "lat_rad": rows[:, 1], "lon_rad": rows[:, 2], "h_m": rows[:, 3],
-            "vel_n_mps": rows[:, 4:7], "rpy_rad": euler_from_quat(rows[:, 7:11]) if len(rows) else np.zeros((0, 3)),
+            "t": rows[:, 0],
+            "lat_rad": rows[:, 1],
+            "lon_rad": rows[:, 2],
+            "h_m": rows[:, 3],
+            "vel_n_mps": rows[:, 4:7],
+            "rpy_rad": euler_from_quat(rows[:, 7:11]) if len(rows) else np.zeros((0, 3)),
             "mode": np.asarray(MODES, dtype=object)[modes.astype(int)] if len(modes) else np.zeros(0, object),
         }
 
@@ -360,8 +378,14 @@ class Navigator:
     out : _Output
     """
 
-    def __init__(self, asm: Assembled, inputs: Inputs, windows: list[tuple[float, float]], out: _Output,
-                 out_dir: Path | None = None):
+    def __init__(
+        self,
+        asm: Assembled,
+        inputs: Inputs,
+        windows: list[tuple[float, float]],
+        out: _Output,
+        out_dir: Path | None = None,
+    ):
         self.asm = asm
         self.cfg = asm.config
         self.inputs = inputs
@@ -372,8 +396,14 @@ class Navigator:
         self.n = self.model.n_states
         self.noise = asm.imu_model.noise()
         self.counts: dict[str, Any] = {
-            "gps_epochs": 0, "gps_used": 0, "gps_rejected": 0, "gps_withheld": 0,
-            "imu_samples": 0, "imu_nonfinite": 0, "imu_gaps": 0, "epochs": 0,
+            "gps_epochs": 0,
+            "gps_used": 0,
+            "gps_rejected": 0,
+            "gps_withheld": 0,
+            "imu_samples": 0,
+            "imu_nonfinite": 0,
+            "imu_gaps": 0,
+            "epochs": 0,
         }
         self.rejections: list[dict[str, Any]] = []
         self.events: list[dict[str, Any]] = []
@@ -403,7 +433,9 @@ class Navigator:
         from fusionkit.errormodel import Stancic15
 
         # the core's error models share one compiled correction; others go through their method
-        self._fast_correct = isinstance(self.model, Stancic15) and type(self.model).correct is Stancic15.correct
+        self._fast_correct = (
+            isinstance(self.model, Stancic15) and type(self.model).correct is Stancic15.correct
+        )
         self._buf_theta = np.empty((0, 3))
         self._buf_vel = np.empty((0, 3))
         self.stats = np.zeros(9)
@@ -413,9 +445,11 @@ class Navigator:
         self.keep_states = bool(out_dir is not None and self.cfg.output.states)
         self.keep_gains = bool(out_dir is not None and self.cfg.output.gains)
         self.gain_stats = _GainStats()
-        zupt = [s for s in asm.aiding.values() if hasattr(getattr(s, "p", None), "gyro_threshold_radps")]
-        self.zupt_gyro = float(zupt[0].p.gyro_threshold_radps) if zupt else 0.01
-        self.zupt_acc = float(zupt[0].p.acc_threshold_mps2) if zupt else 0.05
+        # the standstill detector shares the ZUPT source's thresholds when there is one
+        zupt: list[Any] = [getattr(s, "p", None) for s in asm.aiding.values()]
+        zupt = [p for p in zupt if p is not None and hasattr(p, "gyro_threshold_radps")]
+        self.zupt_gyro = float(zupt[0].gyro_threshold_radps) if zupt else 0.01
+        self.zupt_acc = float(zupt[0].acc_threshold_mps2) if zupt else 0.05
 
     # -- helpers --
     def _threshold(self, dim: int) -> float:
@@ -461,7 +495,7 @@ class Navigator:
         self.sources: list[tuple[str, AidingSource]] = list(self.update_sources)
         self.source_is_gps = [type(src).stream == "gps" for _, src in self.sources]
         self.source_modes = [getattr(src, "active_modes", None) for _, src in self.sources]
-        for i, (key, src) in enumerate(self.update_sources):
+        for i, (_key, src) in enumerate(self.update_sources):
             t = np.asarray(src.epochs(), float)
             ev_t.append(t)
             ev_s.append(np.full(len(t), i))
@@ -503,7 +537,9 @@ class Navigator:
         self.gyro_cal = np.asarray(res.gyro_bias_b, float).copy()
         self.acc_cal = np.asarray(res.acc_bias_b, float).copy()
         nav = np.asarray(res.nav, float).copy()
-        self._event(res.t, "COARSE done", **{k: v for k, v in res.info.items() if isinstance(v, (int, float, str))})
+        self._event(
+            res.t, "COARSE done", **{k: v for k, v in res.info.items() if isinstance(v, (int, float, str))}
+        )
         # INIT / COARSE rows: the alignment result (no navigation yet)
         pre = imu0.select(in_coarse)
         modes = np.full(len(pre), _COARSE, np.int8)
@@ -517,8 +553,11 @@ class Navigator:
             pos_std = np.maximum(spec_gps.si().pos_std_m, 0.01)
         self.x = np.zeros(self.n)
         self.P = self.model.initial_covariance(
-            self.noise, pos_std, np.full(3, cfg.filter.init_vel_std_mps),
-            np.asarray(res.att_std_rad, float), nav,
+            self.noise,
+            pos_std,
+            np.full(3, cfg.filter.init_vel_std_mps),
+            np.asarray(res.att_std_rad, float),
+            nav,
         )
         self.nav = nav
         self.t_fine = t_fine
@@ -607,8 +646,16 @@ class Navigator:
             i = j + 1  # rows after a correction show the corrected state from the next sample on
         self.out.write(t, out, modes)
 
-    def _propagate(self, i0: int, i1: int, dt: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
-                   out: np.ndarray, modes: np.ndarray) -> None:
+    def _propagate(
+        self,
+        i0: int,
+        i1: int,
+        dt: np.ndarray,
+        gyro: np.ndarray,
+        acc: np.ndarray,
+        out: np.ndarray,
+        modes: np.ndarray,
+    ) -> None:
         """Mechanize samples ``i0..i1-1`` in one call, with the current sensor-error estimates removed."""
         k = i1 - i0
         if self._bias is None:  # the sensor-error estimate changes only at an update
@@ -616,7 +663,9 @@ class Navigator:
             self._bias = (self.gyro_cal + gb, self.acc_cal + ab)
         dtheta = self._buf_theta[:k]
         dvel = self._buf_vel[:k]
-        _nk.compensate_increments(dt, gyro, acc, i0, i1, self._bias[0], self._bias[1], dtheta, dvel, self.stats)
+        _nk.compensate_increments(
+            dt, gyro, acc, i0, i1, self._bias[0], self._bias[1], dtheta, dvel, self.stats
+        )
         self.nav = self.asm.mechanization.propagate(self.nav, dt[i0:i1], dtheta, dvel, out[i0:i1])
         if self.feedback == "output":
             self._correct_rows(out[i0:i1])
@@ -745,8 +794,9 @@ class Navigator:
         Phi, Qd = self._pending
         self._pending = None
         self._bias = None
-        self.x, self.P, _, _ = _kk.epoch_step(self.x, self.P, Phi, Qd, self._G0, self._u0,
-                                              self._z0, self._H0, self._R0, math.inf)
+        self.x, self.P, _, _ = _kk.epoch_step(
+            self.x, self.P, Phi, Qd, self._G0, self._u0, self._z0, self._H0, self._R0, math.inf
+        )
 
     def _update(self, meas: Any, key: str) -> bool:
         """Gate (eq. 12 with the inverse the printed equation lacks) and Joseph-form update."""
@@ -755,10 +805,18 @@ class Navigator:
         th = self._threshold(dim)
         Phi, Qd = self._pending if self._pending is not None else (self._I, self._Z)
         self._pending = None
-        x, P, shock, ok = _kk.epoch_step(self.x, self.P, Phi, Qd, self._G0, self._u0,
-                                         np.ascontiguousarray(z, dtype=np.float64),
-                                         np.ascontiguousarray(H, dtype=np.float64),
-                                         np.ascontiguousarray(R, dtype=np.float64), th)
+        x, P, shock, ok = _kk.epoch_step(
+            self.x,
+            self.P,
+            Phi,
+            Qd,
+            self._G0,
+            self._u0,
+            np.ascontiguousarray(z, dtype=np.float64),
+            np.ascontiguousarray(H, dtype=np.float64),
+            np.ascontiguousarray(R, dtype=np.float64),
+            th,
+        )
         self.x, self.P = x, P  # the update, or the prediction alone when rejected
         self._bias = None
         if math.isfinite(shock):
@@ -780,10 +838,18 @@ class Navigator:
         nu = z - H @ self.x
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self._nav_idx)
         self._event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha)
-        self.x, self.P, shock, ok = _kk.epoch_step(self.x, self.P, self._I, self._Z, self._G0, self._u0,
-                                                   np.ascontiguousarray(z, dtype=np.float64),
-                                                   np.ascontiguousarray(H, dtype=np.float64),
-                                                   np.ascontiguousarray(R, dtype=np.float64), math.inf)
+        self.x, self.P, shock, ok = _kk.epoch_step(
+            self.x,
+            self.P,
+            self._I,
+            self._Z,
+            self._G0,
+            self._u0,
+            np.ascontiguousarray(z, dtype=np.float64),
+            np.ascontiguousarray(H, dtype=np.float64),
+            np.ascontiguousarray(R, dtype=np.float64),
+            math.inf,
+        )
         self.consecutive_rejects[key] = 0
         return True
 
@@ -821,13 +887,16 @@ class Navigator:
             self.P[i, i] = 0.3**2
         self.heading_pending = False
         self._bias = None
-        self._event(float(src.t[k]), "heading from GNSS course", yaw_deg=math.degrees(rpy[2]), speed_mps=speed)
+        self._event(
+            float(src.t[k]), "heading from GNSS course", yaw_deg=math.degrees(rpy[2]), speed_mps=speed
+        )
 
     def _damping(self, t: float, dt_e: float, dcm_nb: np.ndarray, f_n: np.ndarray, gps_applied: bool) -> None:
         st_turn = float(self.stats[5])  # largest |yaw rate| over the block
         f_h = math.hypot(f_n[0], f_n[1])
-        info = EpochInfo(t, MODES[self.mode], gps_applied, f_h, f_h, st_turn,
-                         math.hypot(self.nav[3], self.nav[4]), dt_e)
+        info = EpochInfo(
+            t, MODES[self.mode], gps_applied, f_h, f_h, st_turn, math.hypot(self.nav[3], self.nav[4]), dt_e
+        )
         k1, k2 = self.asm.damping.gains(info)
         source_code = 0
         if (k1 or k2) and dt_e > 0 and self.mode != _FINE:
@@ -867,7 +936,10 @@ class Navigator:
         key = (k1, k2)
         hit = self._control_cache.get(key)
         if hit is None:
-            hit = self._control_cache[key] = (self.model.control_gain(k1, k2), self.model.control_matrix(self.nav))
+            hit = self._control_cache[key] = (
+                self.model.control_gain(k1, k2),
+                self.model.control_matrix(self.nav),
+            )
         return hit
 
     def _damping_measurement(self, t: float, dcm_nb: np.ndarray) -> tuple[np.ndarray, float] | None:
@@ -898,8 +970,11 @@ class Navigator:
 
     # -- the report --
     def _report(self) -> dict[str, Any]:
-        nis = {k: {"n": len(v), "mean": float(np.mean(v)), "rms": float(np.sqrt(np.mean(np.square(v))))}
-               for k, v in self.nis.items() if v}
+        nis = {
+            k: {"n": len(v), "mean": float(np.mean(v)), "rms": float(np.sqrt(np.mean(np.square(v))))}
+            for k, v in self.nis.items()
+            if v
+        }
         damping = self.gain_stats.summary()
         source_counts = {k: dict(getattr(s, "counts", {})) for k, s in self.asm.aiding.items()}
         return {
@@ -911,7 +986,9 @@ class Navigator:
             "damping": damping,
             "aiding": source_counts,
             "alignment": self.align_info,
-            "final_P_symmetric_pd": bool(np.allclose(self.P, self.P.T) and np.all(np.linalg.eigvalsh(self.P) > 0)),
+            "final_P_symmetric_pd": bool(
+                np.allclose(self.P, self.P.T) and np.all(np.linalg.eigvalsh(self.P) > 0)
+            ),
         }
 
 
@@ -971,11 +1048,15 @@ def _outage_windows(cfg: Any, inputs: Inputs) -> list[tuple[float, float]]:
         protocols = cfg.outage_protocol if isinstance(cfg.outage_protocol, list) else [cfg.outage_protocol]
         if ref_d is None and gps is not None:
             ref_d = {"t": gps.t, **gps.columns}  # real data: the GNSS track tells manoeuvres apart
-        windows += [(float(a), float(b)) for a, b in resolve_outages(protocols, t_gps, ref_d, where="outage_protocol")]
+        windows += [
+            (float(a), float(b)) for a, b in resolve_outages(protocols, t_gps, ref_d, where="outage_protocol")
+        ]
     return sorted(windows)
 
 
-def _reference_dict(ref: StreamData | None, gps: StreamData | None, windows: list[tuple[float, float]]) -> Any:
+def _reference_dict(
+    ref: StreamData | None, gps: StreamData | None, windows: list[tuple[float, float]]
+) -> Any:
     if ref is not None:
         return {"t": ref.t, **ref.columns}
     if gps is not None and windows:
@@ -1034,8 +1115,9 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     return report
 
 
-def _write_outputs(out_dir: Path, loaded: Any, nav: Navigator, inputs: Inputs, report: dict[str, Any],
-                   argv: list[str] | None) -> None:
+def _write_outputs(
+    out_dir: Path, loaded: Any, nav: Navigator, inputs: Inputs, report: dict[str, Any], argv: list[str] | None
+) -> None:
     import yaml
 
     resolved = yaml.safe_dump(loaded.data, sort_keys=False)
@@ -1046,16 +1128,26 @@ def _write_outputs(out_dir: Path, loaded: Any, nav: Navigator, inputs: Inputs, r
         with open(out_dir / "events.csv", "w") as fh:
             fh.write("t,event,detail\n")
             rows = sorted(
-                [(e["t"], e["event"], json.dumps({k: v for k, v in e.items() if k not in ("t", "event")}))
-                 for e in nav.events]
-                + [(r["t"], "rejected", json.dumps({"source": r["source"], "shock": r["shock"]}))
-                   for r in nav.rejections]
+                [
+                    (e["t"], e["event"], json.dumps({k: v for k, v in e.items() if k not in ("t", "event")}))
+                    for e in nav.events
+                ]
+                + [
+                    (r["t"], "rejected", json.dumps({"source": r["source"], "shock": r["shock"]}))
+                    for r in nav.rejections
+                ]
             )
             for t, ev, detail in rows:
-                fh.write(f"{t},{ev},\"{detail.replace(chr(34), chr(39))}\"\n")
+                fh.write(f'{t},{ev},"{detail.replace(chr(34), chr(39))}"\n')
     if nav.cfg.output.gains and nav.gain_log:
-        np.savetxt(out_dir / "gains.csv", np.array(nav.gain_log), delimiter=",",
-                   header="t,k1_per_s,k2_per_m,control", comments="", fmt="%.9g")
+        np.savetxt(
+            out_dir / "gains.csv",
+            np.array(nav.gain_log),
+            delimiter=",",
+            header="t,k1_per_s,k2_per_m,control",
+            comments="",
+            fmt="%.9g",
+        )
     providers = sorted({(p.plugin, p.dist, p.version) for p in loaded.registry.providers.values()})
     prov = {
         "fusionkit": __version__,
@@ -1088,8 +1180,13 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def run_config(path: Path, overrides: Iterable[str] = (), out_dir: Path | None = None,
-               disable: Iterable[str] = (), argv: list[str] | None = None) -> dict[str, Any]:
+def run_config(
+    path: Path,
+    overrides: Iterable[str] = (),
+    out_dir: Path | None = None,
+    disable: Iterable[str] = (),
+    argv: list[str] | None = None,
+) -> dict[str, Any]:
     """Load, validate and run a config file (the ``fusionkit run`` command)."""
     from fusionkit.config import load_config
 
@@ -1097,8 +1194,9 @@ def run_config(path: Path, overrides: Iterable[str] = (), out_dir: Path | None =
     return run_loaded(loaded, out_dir, argv)
 
 
-def run_data(data: dict[str, Any], base_dir: Path, out_dir: Path | None = None,
-             disable: Iterable[str] = ()) -> dict[str, Any]:
+def run_data(
+    data: dict[str, Any], base_dir: Path, out_dir: Path | None = None, disable: Iterable[str] = ()
+) -> dict[str, Any]:
     """Run already-resolved config data (ablation workers); metrics-only when ``out_dir`` is None."""
     from fusionkit.config import load_config_data
 
@@ -1121,13 +1219,14 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     for i, w in enumerate(metrics.get("windows", [])):
         lines.append(
             f"outage {i + 1} [{w['t0']:.0f}, {w['t1']:.0f}] s: RMS N {f(w.get('rms_n_m'), 2)} m, "
-            f"E {f(w.get('rms_e_m'), 2)} m, VN {f(w.get('rms_vn_mps'), 3)} m/s, VE {f(w.get('rms_ve_mps'), 3)} m/s, "
+            f"E {f(w.get('rms_e_m'), 2)} m, VN {f(w.get('rms_vn_mps'), 3)} m/s, "
+            f"VE {f(w.get('rms_ve_mps'), 3)} m/s, "
             f"max horizontal {f(w.get('max_h_m'), 2)} m, at the end {f(w.get('end_h_m'), 2)} m"
         )
     whole = metrics.get("whole") or {}
     if whole.get("rms_h_m") is not None:
         lines.append(
-            f"whole run: horizontal RMS {f(whole.get('rms_h_m'), 2)} m, vertical RMS {f(whole.get('rms_v_m'), 2)} m"
+            f"whole run: horizontal RMS {f(whole.get('rms_h_m'), 2)} m, "
+            f"vertical RMS {f(whole.get('rms_v_m'), 2)} m"
         )
     return lines
-

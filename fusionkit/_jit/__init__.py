@@ -10,7 +10,8 @@ numba is imported lazily, on the first call of a decorated function, so that
 from __future__ import annotations
 
 import os
-from typing import Any, Callable, TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -32,8 +32,15 @@ def dcm_from_quat1(q: np.ndarray) -> np.ndarray:
 
 @njit
 def compensate_increments(
-    dt: np.ndarray, gyro: np.ndarray, acc: np.ndarray, i0: int, i1: int,
-    gyro_bias: np.ndarray, acc_bias: np.ndarray, dtheta: np.ndarray, dvel: np.ndarray,
+    dt: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    i0: int,
+    i1: int,
+    gyro_bias: np.ndarray,
+    acc_bias: np.ndarray,
+    dtheta: np.ndarray,
+    dvel: np.ndarray,
     stats: np.ndarray,
 ) -> None:
     """Increments of samples ``i0..i1-1`` with the bias estimates removed, and block statistics.

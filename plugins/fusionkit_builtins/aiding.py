@@ -20,7 +20,6 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from fusionkit import earth
 from fusionkit.earth import A_WGS84, E2_WGS84
 from fusionkit.plugin import (
     AidingSource,
@@ -54,8 +53,16 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 @njit
 def gps_measurement(
-    nav: np.ndarray, dcm_nb: np.ndarray, fix: np.ndarray, lever_b: np.ndarray, omega_b: np.ndarray,
-    dt_x: float, use_pos: bool, use_vel: bool, iv: np.ndarray, n: int,
+    nav: np.ndarray,
+    dcm_nb: np.ndarray,
+    fix: np.ndarray,
+    lever_b: np.ndarray,
+    omega_b: np.ndarray,
+    dt_x: float,
+    use_pos: bool,
+    use_vel: bool,
+    iv: np.ndarray,
+    n: int,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(z, H, R)`` of a loosely coupled GPS fix, z = INS antenna - fix (NED metres, m/s).
 
@@ -120,11 +127,19 @@ class GpsParams(Params):
     use_position: bool = Field(True, description="use the position fix")
     use_velocity: bool = Field(True, description="use the velocity fix")
     pos_std_m: float | None = Field(None, gt=0, description="1-sigma per axis; default sensors.gps.pos_std_m")
-    vel_std_mps: float | None = Field(None, gt=0, description="1-sigma per axis; default sensors.gps.vel_std_mps")
-    use_file_std: bool = Field(True, description="per-epoch std columns of the file (RTKLIB) win over the spec")
-    std_scale: float = Field(1.0, gt=0, description="multiply the file's std by this (RTKLIB stds are optimistic)")
+    vel_std_mps: float | None = Field(
+        None, gt=0, description="1-sigma per axis; default sensors.gps.vel_std_mps"
+    )
+    use_file_std: bool = Field(
+        True, description="per-epoch std columns of the file (RTKLIB) win over the spec"
+    )
+    std_scale: float = Field(
+        1.0, gt=0, description="multiply the file's std by this (RTKLIB stds are optimistic)"
+    )
     min_std_m: float = Field(0.0, ge=0, description="floor on the position std [m]")
-    max_quality: int | None = Field(None, ge=1, description="RTKLIB Q above this counts as absent (1=fix, 2=float)")
+    max_quality: int | None = Field(
+        None, ge=1, description="RTKLIB Q above this counts as absent (1=fix, 2=float)"
+    )
     latency_s: float = Field(0.0, description="receiver latency: time of validity = t - latency [s]")
 
 
@@ -138,10 +153,16 @@ class Gps(AidingSource):
         spec = getattr(ctx.sensors, "gps", None)
         si = spec.si() if spec is not None else None
         # per NED axis (3,); a spec of zero (an ideal receiver) still needs a finite R
-        self.pos_std = np.full(3, params.pos_std_m) if params.pos_std_m else (
-            np.maximum(si.pos_std_m, 0.01) if si is not None else np.full(3, 3.0))
-        self.vel_std = np.full(3, params.vel_std_mps) if params.vel_std_mps else (
-            np.maximum(si.vel_std_mps, 0.005) if si is not None else np.full(3, 0.1))
+        self.pos_std = (
+            np.full(3, params.pos_std_m)
+            if params.pos_std_m
+            else (np.maximum(si.pos_std_m, 0.01) if si is not None else np.full(3, 3.0))
+        )
+        self.vel_std = (
+            np.full(3, params.vel_std_mps)
+            if params.vel_std_mps
+            else (np.maximum(si.vel_std_mps, 0.005) if si is not None else np.full(3, 0.1))
+        )
         self.lever_b = np.asarray(ctx.options.get("lever_arm_m", (0.0, 0.0, 0.0)), float)
         self.min_sats = int(ctx.options.get("min_sats", 4))
         self.max_pdop = float(ctx.options.get("max_pdop", 1e9))
@@ -161,8 +182,9 @@ class Gps(AidingSource):
         sats = c.get("sats", np.full(n, 99.0))
         pdop = c.get("pdop", np.full(n, 1.0))
         ok = np.isfinite(self.lat) & np.isfinite(self.lon) & np.isfinite(self.h)
-        self.low_quality = ~((np.nan_to_num(sats, nan=99.0) >= self.min_sats)
-                             & (np.nan_to_num(pdop, nan=1.0) <= self.max_pdop))
+        self.low_quality = ~(
+            (np.nan_to_num(sats, nan=99.0) >= self.min_sats) & (np.nan_to_num(pdop, nan=1.0) <= self.max_pdop)
+        )
         if self.p.max_quality is not None and "quality" in c:
             q = c["quality"]
             self.low_quality |= q > self.p.max_quality  # 0 = unknown quality (native files): kept
@@ -180,8 +202,9 @@ class Gps(AidingSource):
         self.pos_var = np.maximum(pos_std, self.p.min_std_m) ** 2
         self.vel_var = vel_std**2
         # one row per fix for the compiled measurement builder
-        self.fix = np.ascontiguousarray(np.column_stack(
-            [self.lat, self.lon, self.h, self.vel, self.pos_var, self.vel_var]))
+        self.fix = np.ascontiguousarray(
+            np.column_stack([self.lat, self.lon, self.h, self.vel, self.pos_var, self.vel_var])
+        )
         self._omega0 = np.zeros(3)
 
     def epochs(self) -> np.ndarray | None:
@@ -201,8 +224,16 @@ class Gps(AidingSource):
         iv = _nav_index(model)
         omega = ctx.get("omega_ib_b")
         z, H, R = gps_measurement(
-            nav, ctx["dcm_nb"], self.fix[k], self.lever_b, self._omega0 if omega is None else omega,
-            float(ctx.get("dt_extrap", 0.0)), self.p.use_position, self.p.use_velocity, iv, model.n_states,
+            nav,
+            ctx["dcm_nb"],
+            self.fix[k],
+            self.lever_b,
+            self._omega0 if omega is None else omega,
+            float(ctx.get("dt_extrap", 0.0)),
+            self.p.use_position,
+            self.p.use_velocity,
+            iv,
+            model.n_states,
         )
         if z.shape[0] == 0:
             return None
@@ -215,7 +246,9 @@ class OdometerParams(Params):
         "damping",
         description="damping: drives the control signals in PREDICTION (the paper); update: EKF measurement",
     )
-    speed_std_mps: float | None = Field(None, gt=0, description="1-sigma; default sensors.odometer.speed_std_mps")
+    speed_std_mps: float | None = Field(
+        None, gt=0, description="1-sigma; default sensors.odometer.speed_std_mps"
+    )
     nhc: bool = Field(True, description="with role=update, add the non-holonomic constraint (v_y = v_z = 0)")
     nhc_std_mps: float = Field(0.1, gt=0)
     rate_hz: float = Field(1.0, gt=0, description="use the odometer at most this often [Hz]")
@@ -419,18 +452,29 @@ class Magnetometer(AidingSource):
         H[0, iv[4]] = c[2, 0] * c[1, 0] / d
         H[0, iv[5]] = -1.0
         _count(self.counts, "applied")
-        return Measurement(np.array([dz]), H, np.array([[math.radians(self.p.heading_std_deg) ** 2]]),
-                           "magnetometer", float(self.t[k]))
+        return Measurement(
+            np.array([dz]),
+            H,
+            np.array([[math.radians(self.p.heading_std_deg) ** 2]]),
+            "magnetometer",
+            float(self.t[k]),
+        )
 
 
 @hookimpl
 def fusionkit_register_components() -> list[ComponentSpec]:
     return [
-        ComponentSpec("aiding", "gps", GpsParams, Gps, "GPS position and velocity fix, lever arm, sats/PDOP/Q gating"),
-        ComponentSpec("aiding", "odometer", OdometerParams, Odometer,
-                      "odometer speed: PREDICTION damping signal (paper) or body-velocity update"),
+        ComponentSpec(
+            "aiding", "gps", GpsParams, Gps, "GPS position and velocity fix, lever arm, sats/PDOP/Q gating"
+        ),
+        ComponentSpec(
+            "aiding",
+            "odometer",
+            OdometerParams,
+            Odometer,
+            "odometer speed: PREDICTION damping signal (paper) or body-velocity update",
+        ),
         ComponentSpec("aiding", "zupt", ZuptParams, Zupt, "zero-velocity update at standstill"),
         ComponentSpec("aiding", "nhc", NhcParams, Nhc, "non-holonomic constraint of a car (v_y = v_z = 0)"),
         ComponentSpec("aiding", "magnetometer", MagParams, Magnetometer, "tilt-compensated magnetic heading"),
     ]
-

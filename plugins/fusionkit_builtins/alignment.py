@@ -33,7 +33,9 @@ from fusionkit.plugin import (
 class TwoStageParams(Params):
     coarse_s: float = Field(60.0, gt=0, description="length of COARSE alignment [s]")
     fine_s: float = Field(120.0, ge=0, description="length of FINE alignment [s] (paper: 180 s in all)")
-    start_s: float | None = Field(None, description="alignment start [s, input time scale]; default first IMU sample")
+    start_s: float | None = Field(
+        None, description="alignment start [s, input time scale]; default first IMU sample"
+    )
     detect_motion: bool = Field(
         False, description="end FINE early when motion is detected (gyro/acc std thresholds)"
     )
@@ -45,7 +47,9 @@ class TwoStageParams(Params):
     yaw_deg: float = Field(0.0, description="initial heading when heading=config")
     yaw_std_deg: float = Field(3.0, gt=0, description="1-sigma of the coarse heading")
     tilt_std_deg: float = Field(0.2, gt=0, description="1-sigma of the coarse roll/pitch")
-    calibrate_gyro: bool = Field(True, description="take the stationary mean rate (minus Earth rate) as gyro drift")
+    calibrate_gyro: bool = Field(
+        True, description="take the stationary mean rate (minus Earth rate) as gyro drift"
+    )
 
 
 class TwoStage(Alignment):
@@ -104,8 +108,11 @@ class TwoStage(Alignment):
             pos_source = "gps"
         else:
             raise InputError(f"{imu.source}: alignment needs a GPS stream for the INIT position")
-        info: dict[str, object] = {"position": pos_source, "roll_deg": math.degrees(roll),
-                                   "pitch_deg": math.degrees(pitch)}
+        info: dict[str, object] = {
+            "position": pos_source,
+            "roll_deg": math.degrees(roll),
+            "pitch_deg": math.degrees(pitch),
+        }
         yaw_std = math.radians(self.p.yaw_std_deg)
         heading = self.p.heading
         if heading == "magnetometer":
@@ -127,8 +134,9 @@ class TwoStage(Alignment):
             wl = c_level @ w
             yaw = math.atan2(-wl[1], wl[0])
             wh = earth.OMEGA_IE * math.cos(lat)
-            yaw_std = max(yaw_std, float(np.std(imu.columns["gyro_radps"][:, :2])) / max(wh, 1e-9)
-                          / math.sqrt(len(imu)))
+            yaw_std = max(
+                yaw_std, float(np.std(imu.columns["gyro_radps"][:, :2])) / max(wh, 1e-9) / math.sqrt(len(imu))
+            )
         else:  # gnss_course: decided by the navigator once the vehicle moves
             yaw = 0.0
             yaw_std = math.pi
@@ -150,6 +158,11 @@ class TwoStage(Alignment):
 @hookimpl
 def fusionkit_register_components() -> list[ComponentSpec]:
     return [
-        ComponentSpec("alignment", "two_stage", TwoStageParams, TwoStage,
-                      "paper's INITIAL ALIGNMENT: coarse (levelling, drift, magnetic azimuth) then fine (EKF)"),
+        ComponentSpec(
+            "alignment",
+            "two_stage",
+            TwoStageParams,
+            TwoStage,
+            "paper's INITIAL ALIGNMENT: coarse (levelling, drift, magnetic azimuth) then fine (EKF)",
+        ),
     ]
