@@ -287,7 +287,13 @@ def _chi2_threshold(prob: float, dim: int) -> float:
 class _Output:
     """Writes trajectory.csv (and friends) in blocks; keeps a thinned copy for metrics."""
 
-    def __init__(self, out_dir: Path | None, cfg: Any, metrics_rate_hz: float | None = 10.0):
+    def __init__(
+        self,
+        out_dir: Path | None,
+        cfg: Any,
+        metrics_rate_hz: float | None = 10.0,
+        windows: list[tuple[float, float]] | None = None,
+    ):
         self.out_dir = out_dir
         self.rate = cfg.output.rate_hz
         self.metrics_rate = metrics_rate_hz
@@ -297,6 +303,9 @@ class _Output:
         self.rows = 0
         self._last_bin = -math.inf
         self._last_mbin = -math.inf
+        # the metrics copy: metrics_rate_hz inside the outage windows (+-5 s), 1 Hz elsewhere
+        self.windows = [(a - 5.0, b + 5.0) for a, b in (windows or [])]
+        self._last_slow = -math.inf
         if out_dir is not None:
             self.fh = open(out_dir / "trajectory.csv", "wb")
             self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
@@ -315,6 +324,9 @@ class _Output:
             return
         if self.metrics_rate is not None:
             mm, self._last_mbin = self._thin(t, self.metrics_rate, self._last_mbin)
+            slow, self._last_slow = self._thin(t, min(1.0, self.metrics_rate), self._last_slow)
+            if self.metrics_rate > 1.0:
+                mm &= slow | withheld_mask(t, self.windows)
             self.keep.append(np.column_stack([t[mm], nav[mm]]))
             self.keep_mode.append(mode[mm])
         if self.fh is None:
@@ -1089,7 +1101,7 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     windows = _outage_windows(cfg, inputs)
     pm.hook.fusionkit_run_started(config=loaded.data, out_dir=out_dir)
     scored = inputs.streams.get("reference") is not None or bool(windows)
-    out = _Output(out_dir, cfg, metrics_rate_hz=10.0 if scored else None)
+    out = _Output(out_dir, cfg, metrics_rate_hz=10.0 if scored else None, windows=windows)
     nav = Navigator(asm, inputs, windows, out, out_dir)
     try:
         report = nav.run()
