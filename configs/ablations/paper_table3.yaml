@@ -7,7 +7,7 @@
 # Both outages are in every run and scored separately (window 0 and 1) and pooled.
 # Plus the variants the paper discusses: undamped, fixed, manoeuvre-adaptive, and the
 # odometer (the PREDICTION damping signal) off or used as an EKF measurement instead.
-# 6 variants x 20 paired seeds = 120 runs.
+# 7 variants x 20 paired seeds = 140 runs.
 #
 #   fusionkit ablate configs/ablations/paper_table3.yaml --out runs/table3
 #   fusionkit ablate configs/ablations/paper_table3.yaml --out runs/table3 --backend dask
@@ -33,3 +33,5 @@ variants:
     set: [pipeline.aiding.odometer.params.role=update]
   - label: adaptive no odometer
     base: ../paper_no_odometer.yaml
+  - label: conventional loosely coupled (undamped.yaml)
+    base: ../undamped.yaml

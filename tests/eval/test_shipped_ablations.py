@@ -70,6 +70,7 @@ def test_paper_table3_is_table_iii():
         "adaptive",
         "adaptive odometer=update",
         "adaptive no odometer",
+        "conventional loosely coupled (undamped.yaml)",
     ]
     assert abl.common == ["outages=[[285, 305], [418, 438]]"]
     import yaml
