@@ -18,7 +18,11 @@ pipeline:
     name: two_stage
     params: {coarse_s: 60, fine_s: 120, heading: magnetometer}
   damping:
+    # nominal gains = Table III's (k1 20.5e-3 1/s, k2 10.35e-6 1/m) while GPS is present or the vehicle
+    # cruises; raised to w0 = 0.06 rad/s, xi = 0.93 (k1 = 2 xi w0, k2 = w0^2 / g, eq. 8) when GPS is lost
+    # while manoeuvring. The raised value comes from the ablation in docs/results.md.
     name: maneuver_adaptive
+    params: {maneuver_k1_per_s: 0.1116, maneuver_k2_per_m: 3.67e-4}
   aiding:
     gps: {name: gps}
     odometer: {name: odometer, params: {role: damping}}

@@ -512,7 +512,6 @@ class Navigator:
             ev_t.append(t)
             ev_s.append(np.full(len(t), i))
             ev_k.append(np.arange(len(t)))
-        self.damping_t = [np.asarray(s.epochs(), float) for s in self.damping_sources]
         self.t_gps_due = self.t_gps_applied = -math.inf
         self.gps_interval = float(np.median(np.diff(gps.t))) if gps is not None and len(gps) > 1 else 1.0
         order_t = np.concatenate(ev_t)
@@ -955,13 +954,9 @@ class Navigator:
         return hit
 
     def _damping_measurement(self, t: float, dcm_nb: np.ndarray) -> tuple[np.ndarray, float] | None:
-        for src, ts in zip(self.damping_sources, self.damping_t):
-            if len(ts) == 0:
-                continue
-            k = int(np.searchsorted(ts, t + _T_TOL, side="right")) - 1
-            if k < 0 or t - ts[k] > 2.0:
-                continue
-            dv = src.velocity_error_n(k, self.nav, dcm_nb)  # type: ignore[attr-defined]
+        """The first damping source with a measurement at ``t``: horizontal ``dV_n`` and its variance."""
+        for src in self.damping_sources:
+            dv = src.velocity_error_n(t, self.nav, dcm_nb)  # type: ignore[attr-defined]
             if dv is None:
                 continue
             var = float(getattr(src, "std", 0.1)) ** 2

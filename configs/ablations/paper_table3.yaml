@@ -7,7 +7,7 @@
 # Both outages are in every run and scored separately (window 0 and 1) and pooled.
 # Plus the variants the paper discusses: undamped, fixed, manoeuvre-adaptive, and the
 # odometer (the PREDICTION damping signal) off or used as an EKF measurement instead.
-# 7 variants x 20 paired seeds = 140 runs.
+# 10 variants x 20 paired seeds = 200 runs.
 #
 #   fusionkit ablate configs/ablations/paper_table3.yaml --out runs/table3
 #   fusionkit ablate configs/ablations/paper_table3.yaml --out runs/table3 --backend dask
@@ -35,3 +35,10 @@ variants:
     base: ../paper_no_odometer.yaml
   - label: conventional loosely coupled (undamped.yaml)
     base: ../undamped.yaml
+  - label: adaptive with Table III gains only
+    set: [pipeline.damping.params.maneuver_k1_per_s=0.0205, pipeline.damping.params.maneuver_k2_per_m=12.35e-6]
+  - label: fixed w0=0.06
+    set:
+      - {pipeline.damping: {name: fixed, params: {k1_per_s: 0.1116, k2_per_m: 3.67e-4}}}
+  - label: scheduled
+    set: [pipeline.damping.name=scheduled]

@@ -293,9 +293,22 @@ class Odometer(AidingSource):
     def epochs(self) -> np.ndarray | None:
         return self.t
 
-    def velocity_error_n(self, k: int, nav: np.ndarray, dcm_nb: np.ndarray) -> np.ndarray | None:
-        """``V_INS - C_nb [s, 0, 0]`` (NED, m/s): the damping signal of the paper."""
-        s = self.speed[k]
+    def speed_at(self, t: float) -> float:
+        """Odometer speed interpolated to ``t`` [s] (NaN outside the data or across a gap > 2 s)."""
+        ts = self.t
+        k = int(np.searchsorted(ts, t, side="right"))
+        if k == 0 or k >= len(ts) or ts[k] - ts[k - 1] > 2.0:
+            return math.nan
+        a = (t - ts[k - 1]) / (ts[k] - ts[k - 1])
+        return float((1.0 - a) * self.speed[k - 1] + a * self.speed[k])
+
+    def velocity_error_n(self, t: float, nav: np.ndarray, dcm_nb: np.ndarray) -> np.ndarray | None:
+        """``V_INS - C_nb [s(t), 0, 0]`` (NED, m/s) at the INS time ``t``: the damping signal of the paper.
+
+        The speed is interpolated to ``t``; a stale sample would read as a velocity error of
+        acceleration x age while the vehicle speeds up or brakes.
+        """
+        s = self.speed_at(t)
         if not math.isfinite(s):
             return None
         return nav[3:6] - dcm_nb[:, 0] * s

@@ -71,6 +71,9 @@ def test_paper_table3_is_table_iii():
         "adaptive odometer=update",
         "adaptive no odometer",
         "conventional loosely coupled (undamped.yaml)",
+        "adaptive with Table III gains only",
+        "fixed w0=0.06",
+        "scheduled",
     ]
     assert abl.common == ["outages=[[285, 305], [418, 438]]"]
     import yaml
