@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-import fusionkit.config
 from fusionkit import manager
 from fusionkit.testing import fk_registry, install_plugins  # noqa: F401 - fixture
 

@@ -7,7 +7,6 @@ import sys
 import pytest
 from fk_plugin_fakes import FakeSite
 
-import fusionkit.config
 from fusionkit import manager
 from fusionkit.testing import (  # noqa: F401 - fixtures are found by name
     fk_build_context,
