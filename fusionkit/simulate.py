@@ -436,7 +436,7 @@ class GpsSimulator:
             keep &= ~((t >= t0) & (t <= t1))
         std_scale = scale / np.where(in_burst, spec.multipath_scale, 1.0)
         pos_std = self.si.pos_std_m[None, :] * std_scale[:, None]
-        vel_std = np.full((n, 3), float(np.max(self.si.vel_std_mps))) * std_scale[:, None]
+        vel_std = self.si.vel_std_mps[None, :] * std_scale[:, None]  # per axis (the file keeps one column)
         if spec.few_sats == "nan":
             pos_std[~good] = np.nan
             vel_std[~good] = np.nan

@@ -1,26 +1,13 @@
-"""Shared fixtures of the simulator tests: scenarios built in code, the paper drive."""
+"""Fixtures of the simulator tests (helpers live in fk_sim_helpers, a unique module name)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pytest
+from fk_sim_helpers import SCENARIOS, make_scenario  # noqa: F401 - re-exported for fixtures
 
-from fusionkit.trajectory import Scenario
-
-ROOT = Path(__file__).resolve().parents[2]
-SCENARIOS = ROOT / "configs" / "scenarios"
-
-
-def make_scenario(segments: list[dict[str, Any]], **kw: Any) -> Scenario:
-    """A scenario at 45 N with the given segments (and top-level fields)."""
-    data: dict[str, Any] = {
-        "start": {"lat_deg": 45.0, "lon_deg": 10.0, "h_m": 100.0},
-        "segments": segments,
-    }
-    data.update(kw)
-    return Scenario.model_validate(data)
+from fusionkit.trajectory import Scenario, load_scenario
 
 
 @pytest.fixture(scope="session")
@@ -30,6 +17,5 @@ def paper_path() -> Path:
 
 @pytest.fixture(scope="session")
 def paper_scenario(paper_path: Path) -> Scenario:
-    from fusionkit.trajectory import load_scenario
 
     return load_scenario(paper_path)

@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from fk_sim_helpers import SCENARIOS
 
 from fusionkit.cli import main
 from fusionkit.errors import InputError

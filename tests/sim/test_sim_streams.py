@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_scenario
+from fk_sim_helpers import make_scenario
 
 from fusionkit import earth
 from fusionkit.sensors import SensorsSpec
