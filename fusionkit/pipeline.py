@@ -574,6 +574,13 @@ class Navigator:
         self.t_fine = t_fine
         self.t_last = float(pre.t[-1])
         self.t_prev_sample = float(pre.t[-1])
+        # aiding epochs before navigation starts (inside COARSE) measure no state of the filter:
+        # skip them, else each is applied at the COARSE-end state (a moving car's fixes stacked)
+        first = int(np.searchsorted(self.ev_t, self.t_last - _T_TOL, side="left"))
+        self.counts["epochs_before_navigation"] = first
+        self.ev_ptr = max(self.ev_ptr, first)
+        self._pseudo_keys = {key for key, _ in self.pseudo_sources}
+        self.course_min_speed = float(res.info.get("course_min_speed_mps", 3.0))
         self.mode = _FINE
         self.asm.damping.reset()
         self.asm.mechanization.reset()
@@ -794,7 +801,8 @@ class Navigator:
             if new:
                 names = self.model.state_names
                 fh.write(",".join(["t", *names, *(f"sigma_{n}" for n in names)]) + "\n")
-            np.savetxt(fh, np.array(self.states_rows), delimiter=",", fmt="%.9g")
+            rows = np.array(self.states_rows)
+            np.savetxt(fh, rows, delimiter=",", fmt=["%.6f"] + ["%.9g"] * (rows.shape[1] - 1))
         self._states_started = True
         self.states_rows = []
 
@@ -842,6 +850,11 @@ class Navigator:
             self.counts["gps_rejected"] += 1
         if n_rej < self.cfg.filter.recovery_rejections or not math.isfinite(shock):
             return False
+        if key in self._pseudo_keys:
+            # a rejected constraint (ZUPT while creeping off, NHC in a skid) is wrong, not a jump
+            # of the truth: never force it through
+            self.consecutive_rejects[key] = 0
+            return False
         # recovery: a real jump would lock the filter out forever. Widen the navigation-state
         # covariance (correlations kept) until the innovation is typical, then accept it.
         from fusionkit.kalman import inflate_to_fit
@@ -871,6 +884,14 @@ class Navigator:
         else:
             self.nav = self.model.correct(self.nav, x)
         x[self._nav_idx] = 0.0
+        # the sensor-error estimate compensates the IMU (_propagate); move it into the calibration
+        # and zero its states, else the error model keeps propagating an error already removed
+        # (the estimate then settles at half the true bias)
+        gb, ab = self.model.sensor_errors(self.nav, x)
+        if gb.any() or ab.any():
+            self.gyro_cal = self.gyro_cal + gb
+            self.acc_cal = self.acc_cal + ab
+            self.x, self.P = self.model.reset_sensor_states(x, self.P)
         self._bias = None
 
     def _gnss_heading(self, src: Any, k: int) -> None:
@@ -878,7 +899,11 @@ class Navigator:
         if vel is None or not np.isfinite(vel[k]).all():
             return
         speed = math.hypot(vel[k][0], vel[k][1])
-        if speed < 3.0:
+        if speed < self.course_min_speed:
+            if self.mode != _FINE:
+                # no heading yet, so no inertial navigation: follow the fix (INIT of Fig. 2)
+                self._reset_to_fix(src, k)
+                self.nav[3:6] = vel[k]
             return
         from fusionkit.attitude import euler_from_quat, quat_from_euler
 
@@ -896,11 +921,31 @@ class Navigator:
             self.P[i, :] = 0.0
             self.P[:, i] = 0.0
             self.P[i, i] = 0.3**2
+        self._reset_to_fix(src, k)  # the position coasted without a heading until now
         self.heading_pending = False
         self._bias = None
         self._event(
             float(src.t[k]), "heading from GNSS course", yaw_deg=math.degrees(rpy[2]), speed_mps=speed
         )
+
+    def _reset_to_fix(self, src: Any, k: int) -> None:
+        """INS position := fix ``k`` moved from the antenna to the IMU; its P block := the fix's R."""
+        from fusionkit import earth
+
+        lat, lon, h = float(src.lat[k]), float(src.lon[k]), float(src.h[k])
+        lever_n = _nk.dcm_from_quat1(self.nav[6:10]) @ src.lever_b
+        r_m, r_p = (float(r) for r in earth.radii(lat))
+        scale = (r_m + h, (r_p + h) * math.cos(lat), -1.0)
+        self.nav[0] = lat - lever_n[0] / scale[0]
+        self.nav[1] = lon - lever_n[1] / scale[1]
+        self.nav[2] = h + lever_n[2]
+        for j, name in enumerate(("dlat", "dlon", "dh")):
+            i = self.model.index(name)
+            self.x[i] = 0.0
+            self.P[i, :] = 0.0
+            self.P[:, i] = 0.0
+            self.P[i, i] = float(src.pos_var[k][j]) / scale[j] ** 2
+        self._bias = None
 
     def _damping(self, t: float, dt_e: float, dcm_nb: np.ndarray, f_n: np.ndarray, gps_applied: bool) -> None:
         st_turn = float(self.stats[5])  # largest |yaw rate| over the block
@@ -1153,7 +1198,7 @@ def _write_outputs(
             delimiter=",",
             header="t,k1_per_s,k2_per_m,control",
             comments="",
-            fmt="%.9g",
+            fmt=["%.6f", "%.9g", "%.9g", "%d"],
         )
     providers = sorted({(p.plugin, p.dist, p.version) for p in loaded.registry.providers.values()})
     prov = {

@@ -141,6 +141,9 @@ class GpsParams(Params):
         None, ge=1, description="RTKLIB Q above this counts as absent (1=fix, 2=float)"
     )
     latency_s: float = Field(0.0, description="receiver latency: time of validity = t - latency [s]")
+    vel_latency_s: float = Field(
+        0.0, description="velocity valid this much before the position (a filtered velocity) [s]"
+    )
 
 
 class Gps(AidingSource):
@@ -179,6 +182,12 @@ class Gps(AidingSource):
         self.lon = c["lon_rad"]
         self.h = c["h_m"]
         self.vel = c.get("vel_n_mps", np.full((n, 3), np.nan))
+        if self.p.vel_latency_s and n > 1:
+            # the velocity at the fix's time is the one reported vel_latency_s later
+            tv = data.t + self.p.vel_latency_s
+            self.vel = np.column_stack(
+                [np.interp(tv, data.t, self.vel[:, i], right=np.nan) for i in range(3)]
+            )
         sats = c.get("sats", np.full(n, 99.0))
         pdop = c.get("pdop", np.full(n, 1.0))
         ok = np.isfinite(self.lat) & np.isfinite(self.lon) & np.isfinite(self.h)
@@ -340,7 +349,9 @@ class Odometer(AidingSource):
 class ZuptParams(Params):
     vel_std_mps: float = Field(0.02, gt=0, description="1-sigma of the zero-velocity pseudo-measurement")
     in_navigation: bool = Field(True, description="also apply when a standstill is detected while navigating")
-    gyro_threshold_radps: float = Field(0.01, gt=0, description="standstill: |gyro| std below this")
+    gyro_threshold_radps: float = Field(
+        0.01, gt=0, description="standstill: largest |gyro| (any axis, raw) over the epoch below this"
+    )
     acc_threshold_mps2: float = Field(0.05, gt=0, description="standstill: |acc| std below this")
     max_speed_mps: float = Field(0.3, gt=0, description="standstill needs INS speed below this")
 

@@ -46,6 +46,11 @@ class TwoStageParams(Params):
     )
     yaw_deg: float = Field(0.0, description="initial heading when heading=config")
     yaw_std_deg: float = Field(3.0, gt=0, description="1-sigma of the coarse heading")
+    course_min_speed_mps: float = Field(
+        1.0,
+        gt=0,
+        description="heading: gnss_course: GNSS horizontal speed at which the course becomes the heading",
+    )
     tilt_std_deg: float = Field(0.2, gt=0, description="1-sigma of the coarse roll/pitch")
     calibrate_gyro: bool = Field(
         True, description="take the stationary mean rate (minus Earth rate) as gyro drift"
@@ -141,6 +146,7 @@ class TwoStage(Alignment):
             yaw = 0.0
             yaw_std = math.pi
             info["heading_pending"] = True
+            info["course_min_speed_mps"] = self.p.course_min_speed_mps
         info["yaw_deg"] = math.degrees(yaw)
         info["heading"] = heading
         rpy = np.array([roll, pitch, yaw])
