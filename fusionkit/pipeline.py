@@ -543,6 +543,10 @@ class Navigator:
             raise InputError(f"{imu0.source or 'inputs.imu'}: alignment: COARSE window has no IMU samples")
         decl = math.radians(declination_deg(cfg))
         res = self.asm.alignment.coarse(imu0.select(in_coarse), gps, mag, decl)
+        # the bound sources keep what they need (thinned); the raw 10 Hz streams can go (24 h drives)
+        for name in ("odometer", "magnetometer"):
+            self.inputs.streams.pop(name, None)
+        del mag
         self.align_info = dict(res.info)
         self.heading_pending = bool(res.info.get("heading_pending", False))
         self.gyro_cal = np.asarray(res.gyro_bias_b, float).copy()
