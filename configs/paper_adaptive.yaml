@@ -18,14 +18,19 @@ pipeline:
     name: two_stage
     params: {coarse_s: 60, fine_s: 120, heading: magnetometer}
   damping:
-    # nominal gains = Table III's (k1 20.5e-3 1/s, k2 10.35e-6 1/m) while GPS is present or the vehicle
-    # cruises; raised to w0 = 0.06 rad/s, xi = 0.93 (k1 = 2 xi w0, k2 = w0^2 / g, eq. 8) when GPS is lost
-    # while manoeuvring. The raised value comes from the ablation in docs/results.md.
+    # eq. 8 gains k1 = 2 xi w0, k2 = w0^2 / g with xi = 0.93: w0 = 0.06 rad/s while GPS is present or the
+    # vehicle cruises, raised to w0 = 0.15 rad/s when GPS is lost while it manoeuvres (Table III's
+    # w0 = 0.011 rad/s barely acts within a 20 s outage). The values come from the ablation in
+    # docs/results-navigator.md; configs/paper_k2_*.yaml keep Table III's gains.
     name: maneuver_adaptive
-    params: {maneuver_k1_per_s: 0.1116, maneuver_k2_per_m: 3.67e-4}
+    params:
+      nominal_k1_per_s: 0.1116
+      nominal_k2_per_m: 3.67e-4
+      maneuver_k1_per_s: 0.279
+      maneuver_k2_per_m: 2.294e-3
   aiding:
     gps: {name: gps}
-    odometer: {name: odometer, params: {role: damping}}
+    odometer: {name: odometer, params: {role: damping, rate_hz: 10}}
     zupt: {name: zupt}
     magnetometer: {name: magnetometer}
 filter:

@@ -441,6 +441,7 @@ class Navigator:
         names = ("dVn", "dVe", "dVd", "phiN", "phiE", "phiD", "dlat", "dlon", "dh")
         self._nav_idx = np.array([self.model.index(nm) for nm in names])
         self._iv_ne = [self.model.index("dVn"), self.model.index("dVe")]
+        self._iphi = [self.model.index(n) for n in ("phiN", "phiE", "phiD")]
         self._bias: tuple[np.ndarray, np.ndarray] | None = None
         from fusionkit.errormodel import Stancic15
 
@@ -450,7 +451,7 @@ class Navigator:
         )
         self._buf_theta = np.empty((0, 3))
         self._buf_vel = np.empty((0, 3))
-        self.stats = np.zeros(9)
+        self.stats = np.zeros(10)
         self.f_b = np.array([0.0, 0.0, -9.80665])
         self.omega_last = np.zeros(3)
         self._ctx: dict[str, Any] = {}
@@ -580,9 +581,9 @@ class Navigator:
         self.t_prev_sample = float(pre.t[-1])
         # aiding epochs before navigation starts (inside COARSE) measure no state of the filter:
         # skip them, else each is applied at the COARSE-end state (a moving car's fixes stacked)
-        first = int(np.searchsorted(self.ev_t, self.t_last - _T_TOL, side="left"))
-        self.counts["epochs_before_navigation"] = first
-        self.ev_ptr = max(self.ev_ptr, first)
+        n_before = int(np.searchsorted(self.ev_t, self.t_last - _T_TOL, side="left"))
+        self.counts["epochs_before_navigation"] = n_before
+        self.ev_ptr = max(self.ev_ptr, n_before)
         self._pseudo_keys = {key for key, _ in self.pseudo_sources}
         self.course_min_speed = float(res.info.get("course_min_speed_mps", 3.0))
         self.mode = _FINE
@@ -955,7 +956,14 @@ class Navigator:
         st_turn = float(self.stats[5])  # largest |yaw rate| over the block
         f_h = math.hypot(f_n[0], f_n[1])
         info = EpochInfo(
-            t, MODES[self.mode], gps_applied, f_h, f_h, st_turn, math.hypot(self.nav[3], self.nav[4]), dt_e
+            t,
+            MODES[self.mode],
+            gps_applied,
+            f_h,
+            max(f_h, float(self.stats[9])),
+            st_turn,
+            math.hypot(self.nav[3], self.nav[4]),
+            dt_e,
         )
         k1, k2 = self.asm.damping.gains(info)
         source_code = 0
@@ -973,12 +981,20 @@ class Navigator:
                 Kd = K_u[:, iv]
                 u = -Kd @ dv
                 LKd = L @ Kd
-                A = self._I.copy()
-                A[:, iv] -= LKd * dt_e
+                # the measured dv = dV - [v_n x] phi + C_nb [n, 0, 0]': the closed loop couples tilt
+                # and heading, and the odometer noise (white + scale factor) lies along body x
+                v = self.nav[3:6]
+                H = np.zeros((2, self.n))
+                H[0, iv[0]] = H[1, iv[1]] = 1.0
+                H[:, self._iphi] = -np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]]])
+                c = dcm_nb[:2, 0]
+                Rd = var * np.outer(c, c) + 1e-8 * np.eye(2)
+                G = LKd * dt_e
+                A = self._I - G @ H
                 self.x = A @ self.x
                 self._bias = None
-                LK = LKd * dt_e
-                self.P = A @ self.P @ A.T + var * (LK @ LK.T)
+                P = A @ self.P @ A.T + G @ Rd @ G.T
+                self.P = 0.5 * (P + P.T)
                 self._apply_control(u, dt_e)
             elif self.feedback == "output":
                 # with reset feedback the navigation errors are zero after every epoch, so u = 0
@@ -1008,7 +1024,8 @@ class Navigator:
             dv = src.velocity_error_n(t, self.nav, dcm_nb)  # type: ignore[attr-defined]
             if dv is None:
                 continue
-            var = float(getattr(src, "std", 0.1)) ** 2
+            speed = math.hypot(self.nav[3], self.nav[4])
+            var = float(getattr(src, "std", 0.1)) ** 2 + (float(getattr(src, "scale_std", 0.0)) * speed) ** 2
             return dv[:2], var
         return None
 

@@ -36,7 +36,11 @@ variants:
   - label: conventional loosely coupled (undamped.yaml)
     base: ../undamped.yaml
   - label: adaptive with Table III gains only
-    set: [pipeline.damping.params.maneuver_k1_per_s=0.0205, pipeline.damping.params.maneuver_k2_per_m=12.35e-6]
+    set:
+      - pipeline.damping.params.nominal_k1_per_s=0.0205
+      - pipeline.damping.params.nominal_k2_per_m=10.35e-6
+      - pipeline.damping.params.maneuver_k1_per_s=0.0205
+      - pipeline.damping.params.maneuver_k2_per_m=12.35e-6
   - label: fixed w0=0.06
     set:
       - {pipeline.damping: {name: fixed, params: {k1_per_s: 0.1116, k2_per_m: 3.67e-4}}}

@@ -48,7 +48,7 @@ def compensate_increments(
     ``dtheta[k] = (gyro[i] - gyro_bias) dt[i]``, ``dvel[k] = (acc[i] - acc_bias) dt[i]``
     (k = i - i0). ``stats`` (9,) accumulates: [0:3] sum of dvel, [3] sum of dt,
     [4] max |gyro| over the axes, [5] max |gyro_z|, [6] sum |acc|, [7] sum |acc|^2,
-    [8] number of samples.
+    [8] number of samples, [9] max horizontal (body x-y) specific force [m/s^2].
     """
     for i in range(i0, i1):
         k = i - i0
@@ -71,3 +71,6 @@ def compensate_increments(
         stats[7] += na2
         stats[3] += d
         stats[8] += 1.0
+        fxy = math.sqrt(acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1])
+        if fxy > stats[9]:
+            stats[9] = fxy
