@@ -243,8 +243,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _single_threaded_blas() -> None:
+    """The filter's matrices are 15 x 15: BLAS threads only spin and steal the other core (an
+    ablation runs one process per core). Set before numpy is imported; the user's values win."""
+    import os
+
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fusionkit`` command; returns the exit code."""
+    _single_threaded_blas()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     parser = build_parser()

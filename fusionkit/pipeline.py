@@ -449,6 +449,23 @@ class Navigator:
         self._fast_correct = (
             isinstance(self.model, Stancic15) and type(self.model).correct is Stancic15.correct
         )
+        # the core models' fixed state order and body-frame sensor states allow a compiled reset
+        self._body_sensor_slices: tuple[slice, slice] | None = None
+        self._system = self.model.system
+        if self._fast_correct and getattr(self.model, "body_frame", False):
+            from fusionkit.errormodel import IDX_ACC, IDX_GYRO
+
+            if (
+                type(self.model).sensor_errors is Stancic15.sensor_errors
+                and type(self.model).reset_sensor_states is Stancic15.reset_sensor_states
+            ):
+                self._body_sensor_slices = (IDX_GYRO, IDX_ACC)
+        if (
+            isinstance(self.model, Stancic15)
+            and type(self.model).system is Stancic15.system
+            and getattr(self.model, "discretization", "") == "taylor"
+        ):
+            self._system = self._system_taylor
         self._buf_theta = np.empty((0, 3))
         self._buf_vel = np.empty((0, 3))
         self.stats = np.zeros(10)
@@ -716,7 +733,7 @@ class Navigator:
         self.regime_time[MODES[self.mode]] += sdt
         # 1. the prediction over the block, fused with the first update of the epoch
         if dt_e > 0:
-            self._pending = model.system(self.nav, f_n, self.noise, dt_e)
+            self._pending = self._system(self.nav, f_n, self.noise, dt_e)
         # regime: FINE until t_fine, then navigation
         if self.mode == _FINE and t_state >= self.t_fine:
             self._event(t_state, "FINE done")
@@ -795,6 +812,15 @@ class Navigator:
         if dt_e > 0:
             self.t_last = t_state
         st[:] = 0.0
+
+    def _system_taylor(
+        self, nav: np.ndarray, f_n: np.ndarray, noise: Any, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stancic15.system without its argument checks (the navigator's arrays are float64, contiguous)."""
+        m: Any = self.model
+        _kk.fill_system(m._F, m._Qc, nav, f_n, m._pack(noise), m.vertical_gain, m.body_frame, m._full)
+        Phi, Qd, _ = _kk.discretize_taylor(m._F, m._Qc, dt, m.order)
+        return Phi, Qd
 
     def _flush_states(self) -> None:
         """Append the buffered rows of states.csv (written in blocks, never held whole)."""
@@ -884,6 +910,12 @@ class Navigator:
 
     def _feedback(self) -> None:
         x = self.x
+        if self._body_sensor_slices is not None:
+            # the core models (fixed state order, body-frame sensor states): two compiled calls
+            self.nav = _kk.correct_nav(self.nav, x)
+            _nk.reset_core_states(x, self.gyro_cal, self.acc_cal)
+            self._bias = None
+            return
         if self._fast_correct:
             self.nav = _kk.correct_nav(self.nav, x)  # the core models' compiled eqs. 14-15
         else:

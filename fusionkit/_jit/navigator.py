@@ -74,3 +74,19 @@ def compensate_increments(
         fxy = math.sqrt(acc[i, 0] * acc[i, 0] + acc[i, 1] * acc[i, 1])
         if fxy > stats[9]:
             stats[9] = fxy
+
+
+@njit
+def reset_core_states(x: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray) -> None:
+    """After the feedback of the core 15-state models (state order of ``fusionkit.errormodel``):
+    zero the navigation errors, move the body-frame gyro (6:9) and accelerometer (12:15) error
+    estimates into the IMU calibration and zero them. In place."""
+    for i in range(6):
+        x[i] = 0.0
+    for i in range(9, 12):
+        x[i] = 0.0
+    for a in range(3):
+        gyro_cal[a] += x[6 + a]
+        acc_cal[a] += x[12 + a]
+        x[6 + a] = 0.0
+        x[12 + a] = 0.0
