@@ -910,3 +910,34 @@ def write_csv(
         return w.write(data)
     finally:
         w.close()
+
+
+# ---- the native formats (CONTRACTS.md) ---------------------------------------------------
+#: Native headers: required columns, optional columns.
+NATIVE_COLUMNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "imu": (("t", "gx_radps", "gy_radps", "gz_radps", "ax_mps2", "ay_mps2", "az_mps2"), ()),
+    "gps": (
+        ("t", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "sats", "pdop"),
+        ("pos_std_n_m", "pos_std_e_m", "pos_std_d_m", "vel_std_mps"),
+    ),
+    "odometer": (("t", "speed_mps"), ()),
+    "magnetometer": (("t", "mx_uT", "my_uT", "mz_uT"), ()),
+    "reference": (
+        (
+            "t",
+            "lat_deg",
+            "lon_deg",
+            "h_m",
+            "vn_mps",
+            "ve_mps",
+            "vd_mps",
+            "roll_deg",
+            "pitch_deg",
+            "yaw_deg",
+        ),
+        (),
+    ),
+}
+
+#: The columns of a run's trajectory.csv: the reference columns plus the regime.
+TRAJECTORY_COLUMNS: tuple[str, ...] = (*NATIVE_COLUMNS["reference"][0], "mode")

@@ -29,6 +29,7 @@ import numpy as np
 from fusionkit import __version__
 from fusionkit._jit import kalman as _kk
 from fusionkit._jit import navigator as _nk
+from fusionkit.csvio import TRAJECTORY_COLUMNS
 from fusionkit.errors import InputError
 from fusionkit.plugin import (
     AidingSource,
@@ -62,19 +63,6 @@ _T_TOL = 1e-6
 MODES = ("INIT", "COARSE", "FINE", "NAV", "PRED")
 _INIT, _COARSE, _FINE, _NAV, _PRED = range(5)
 
-TRAJECTORY_COLUMNS = (
-    "t",
-    "lat_deg",
-    "lon_deg",
-    "h_m",
-    "vn_mps",
-    "ve_mps",
-    "vd_mps",
-    "roll_deg",
-    "pitch_deg",
-    "yaw_deg",
-    "mode",
-)
 
 
 # --- assembly ------------------------------------------------------------------------------------

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from fusionkit.csvio import TRAJECTORY_COLUMNS
 from fusionkit.errors import InputError
 
 __all__ = [
@@ -47,11 +48,6 @@ __all__ = [
     "main",
 ]
 
-#: The columns of trajectory.csv (CONTRACTS.md).
-TRAJECTORY_COLUMNS = (
-    "t", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps",
-    "roll_deg", "pitch_deg", "yaw_deg", "mode",
-)  # fmt: skip
 #: Regime colours of the timeline.
 MODE_COLORS = {
     "INIT": "#bbbbbb", "COARSE": "#f2c14e", "FINE": "#f78154", "NAV": "#4d9078", "PRED": "#b4436c",

@@ -40,6 +40,7 @@ import numpy as np
 
 from fusionkit import __version__, earth
 from fusionkit.attitude import dcm_from_euler
+from fusionkit.csvio import NATIVE_COLUMNS
 from fusionkit.errors import InputError
 from fusionkit.plugin import StreamData
 from fusionkit.sensors import (
@@ -106,16 +107,9 @@ FILE_NAMES = {
     "magnetometer": "mag.csv",
     "reference": "truth.csv",
 }
-#: Header lines of the native files (CONTRACTS.md).
-HEADERS = {
-    "imu": "t,gx_radps,gy_radps,gz_radps,ax_mps2,ay_mps2,az_mps2",
-    "gps": "t,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,sats,pdop",
-    "gps_std": "t,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,sats,pdop,"
-    "pos_std_n_m,pos_std_e_m,pos_std_d_m,vel_std_mps",
-    "odometer": "t,speed_mps",
-    "magnetometer": "t,mx_uT,my_uT,mz_uT",
-    "reference": "t,lat_deg,lon_deg,h_m,vn_mps,ve_mps,vd_mps,roll_deg,pitch_deg,yaw_deg",
-}
+#: Header lines of the native files (CONTRACTS.md; the columns are defined in fusionkit.csvio).
+HEADERS = {stream: ",".join(required) for stream, (required, _) in NATIVE_COLUMNS.items()}
+HEADERS["gps_std"] = ",".join(NATIVE_COLUMNS["gps"][0] + NATIVE_COLUMNS["gps"][1])
 _FMT = {
     "imu": "%.9f," + ",".join(["%.10e"] * 6),
     "gps": "%.9f,%.10f,%.10f,%.4f,%.5f,%.5f,%.5f,%d,%.2f",

@@ -34,6 +34,7 @@ from pydantic import Field, field_validator, model_validator
 
 from fusionkit import timescale as ts
 from fusionkit.csvio import (
+    NATIVE_COLUMNS,
     BadLines,
     check_increasing,
     header_columns,
@@ -389,31 +390,8 @@ def _increments_to_rates(
 # fusionkit_csv: the native formats
 
 
-#: Native headers: required columns, optional columns.
-NATIVE_COLUMNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    "imu": (("t", "gx_radps", "gy_radps", "gz_radps", "ax_mps2", "ay_mps2", "az_mps2"), ()),
-    "gps": (
-        ("t", "lat_deg", "lon_deg", "h_m", "vn_mps", "ve_mps", "vd_mps", "sats", "pdop"),
-        ("pos_std_n_m", "pos_std_e_m", "pos_std_d_m", "vel_std_mps"),
-    ),
-    "odometer": (("t", "speed_mps"), ()),
-    "magnetometer": (("t", "mx_uT", "my_uT", "mz_uT"), ()),
-    "reference": (
-        (
-            "t",
-            "lat_deg",
-            "lon_deg",
-            "h_m",
-            "vn_mps",
-            "ve_mps",
-            "vd_mps",
-            "roll_deg",
-            "pitch_deg",
-            "yaw_deg",
-        ),
-        (),
-    ),
-}
+# the native headers live in the core (fusionkit.csvio.NATIVE_COLUMNS): one definition for
+# the simulator that writes them, this reader and the pipeline
 
 
 class CsvParams(_BadLineOptions, _ImuOptions):
