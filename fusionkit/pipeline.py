@@ -64,7 +64,6 @@ MODES = ("INIT", "COARSE", "FINE", "NAV", "PRED")
 _INIT, _COARSE, _FINE, _NAV, _PRED = range(5)
 
 
-
 # --- assembly ------------------------------------------------------------------------------------
 @dataclass
 class Assembled:
@@ -535,6 +534,17 @@ class Navigator:
         if first is None or len(first) == 0:
             raise InputError("inputs.imu: no IMU samples")
         first = self._compensate(first)
+        # one time scale across streams: an aiding stream that misses the IMU's span is a config or
+        # file error (GPS time vs UTC vs a receiver counter), not something to navigate through
+        from fusionkit.timescale import check_overlap
+
+        spans = {"imu": (float(first.t[0]), math.inf)}
+        names = {"imu": first.source or "inputs.imu"}
+        for name, data in streams.items():
+            if len(data):
+                spans[name] = (float(data.t[0]), float(data.t[-1]))
+                names[name] = data.source or f"inputs.{name}"
+        check_overlap(spans, names)
         # gather the alignment window (may span several blocks)
         t_coarse, t_fine = self.asm.alignment.plan(first)
         head = [first]
