@@ -407,7 +407,7 @@ class Navigator:
         self.rejections: list[dict[str, Any]] = []
         self.events: list[dict[str, Any]] = []
         self.regime_time = {m: 0.0 for m in MODES}
-        self.nis: dict[str, list[float]] = {}
+        self.nis: dict[str, list[float]] = {}  # per source: [n, sum, sum of squares] of Shock / dim
         self.gain_log: list[tuple[float, float, float, int]] = []
         self.states_rows: list[np.ndarray] = []
         self._states_started = False
@@ -868,7 +868,13 @@ class Navigator:
         self.x, self.P = x, P  # the update, or the prediction alone when rejected
         self._bias = None
         if math.isfinite(shock):
-            self.nis.setdefault(key, []).append(shock / dim)
+            acc = self.nis.get(key)
+            if acc is None:
+                acc = self.nis[key] = [0.0, 0.0, 0.0]
+            v = shock / dim
+            acc[0] += 1.0
+            acc[1] += v
+            acc[2] += v * v
         if ok:
             self.consecutive_rejects[key] = 0
             return True
@@ -1074,9 +1080,9 @@ class Navigator:
     # -- the report --
     def _report(self) -> dict[str, Any]:
         nis = {
-            k: {"n": len(v), "mean": float(np.mean(v)), "rms": float(np.sqrt(np.mean(np.square(v))))}
-            for k, v in self.nis.items()
-            if v
+            k: {"n": int(n), "mean": total / n, "rms": math.sqrt(squares / n)}
+            for k, (n, total, squares) in self.nis.items()
+            if n
         }
         damping = self.gain_stats.summary()
         source_counts = {k: dict(getattr(s, "counts", {})) for k, s in self.asm.aiding.items()}
