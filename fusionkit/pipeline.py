@@ -356,15 +356,6 @@ class _Output:
 _DECIMALS = (3, 9, 9, 3, 4, 4, 4, 4, 4, 4)
 
 
-@dataclass
-class _Epoch:
-    """Bookkeeping of one aiding-source event."""
-
-    t: float
-    source: str
-    k: int
-
-
 class Navigator:
     """The regimes of Fig. 2 over a streamed IMU.
 
