@@ -775,9 +775,11 @@ class Navigator:
             if meas is not None:
                 self._update(meas, key)
         self._predict()  # an epoch without measurements still propagates
-        # 3. feedback of the estimate into the INS (reset)
+        # 3. feedback of the estimate into the INS (reset), or of its sensor part only (output)
         if self.feedback == "reset":
             self._feedback()
+        else:
+            self._move_sensor_errors()
         # regime for the rows that follow
         if self.mode != _FINE:
             # NAV while the last GPS epoch was applied; PRED from a GPS epoch that was not (absent,
@@ -916,14 +918,17 @@ class Navigator:
         else:
             self.nav = self.model.correct(self.nav, x)
         x[self._nav_idx] = 0.0
-        # the sensor-error estimate compensates the IMU (_propagate); move it into the calibration
-        # and zero its states, else the error model keeps propagating an error already removed
-        # (the estimate then settles at half the true bias)
-        gb, ab = self.model.sensor_errors(self.nav, x)
+        self._move_sensor_errors()
+
+    def _move_sensor_errors(self) -> None:
+        """The sensor-error estimate compensates the IMU (_propagate): move it into the calibration
+        and zero its states, else the error model keeps propagating an error already removed (the
+        estimate then settles at half the true bias). Both feedback modes need it."""
+        gb, ab = self.model.sensor_errors(self.nav, self.x)
         if gb.any() or ab.any():
             self.gyro_cal = self.gyro_cal + gb
             self.acc_cal = self.acc_cal + ab
-            self.x, self.P = self.model.reset_sensor_states(x, self.P)
+            self.x, self.P = self.model.reset_sensor_states(self.x, self.P)
         self._bias = None
 
     def _gnss_heading(self, src: Any, k: int) -> None:
