@@ -204,10 +204,8 @@ def _stream_union(registry: Registry, stream: str) -> Any:
 
 
 def _sensors_model() -> Any:
-    try:
-        from fusionkit.sensors import SensorsSpec
-    except ImportError:  # pragma: no cover - only while the sensors module is missing
-        return dict[str, Any]
+    from fusionkit.sensors import SensorsSpec  # imported here: it pulls numpy in
+
     return SensorsSpec
 
 

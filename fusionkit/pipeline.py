@@ -31,6 +31,7 @@ from fusionkit._jit import kalman as _kk
 from fusionkit._jit import navigator as _nk
 from fusionkit.csvio import TRAJECTORY_COLUMNS
 from fusionkit.errors import InputError
+from fusionkit.kalman import chi2_threshold
 from fusionkit.plugin import (
     AidingSource,
     Alignment,
@@ -260,17 +261,6 @@ def withheld_mask(t: np.ndarray, windows: list[tuple[float, float]]) -> np.ndarr
 
 
 # --- the navigator ---------------------------------------------------------------------------------
-def _chi2_threshold(prob: float, dim: int) -> float:
-    try:
-        from fusionkit.kalman import chi2_threshold
-
-        return float(chi2_threshold(prob, dim))
-    except ImportError:  # pragma: no cover
-        from scipy.stats import chi2
-
-        return float(chi2.ppf(prob, dim))
-
-
 class _Output:
     """Writes trajectory.csv (and friends) in blocks; keeps a thinned copy for metrics."""
 
@@ -463,7 +453,7 @@ class Navigator:
     def _threshold(self, dim: int) -> float:
         th = self._thresholds.get(dim)
         if th is None:
-            th = self._thresholds[dim] = _chi2_threshold(self.gate_prob, dim)
+            th = self._thresholds[dim] = chi2_threshold(self.gate_prob, dim)
         return th
 
     def _event(self, t: float, kind: str, **info: Any) -> None:
