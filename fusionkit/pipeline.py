@@ -704,12 +704,8 @@ class Navigator:
         self.counts["epochs"] += 1
         dt_e = t_state - self.t_last if t_state > self.t_last else 0.0
         st = self.stats
-        dcm_nb = _nk.dcm_from_quat1(self.nav[6:10])
-        sdt = st[3]
-        if sdt > 0:
-            self.f_b = st[0:3] / sdt
-        f_n = dcm_nb @ self.f_b
-        self.regime_time[MODES[self.mode]] += sdt
+        dcm_nb, f_n, stationary = _nk.epoch_prep(self.nav, st, self.f_b, self.zupt_gyro, self.zupt_acc)
+        self.regime_time[MODES[self.mode]] += st[3]
         # 1. the prediction over the block, fused with the first update of the epoch
         if dt_e > 0:
             self._pending = self._system(self.nav, f_n, self.noise, dt_e)
@@ -717,11 +713,6 @@ class Navigator:
         if self.mode == _FINE and t_state >= self.t_fine:
             self._event(t_state, "FINE done")
             self.mode = _NAV
-        stationary = False
-        if st[8] >= 5:
-            mean = st[6] / st[8]
-            var = max(st[7] / st[8] - mean * mean, 0.0)
-            stationary = bool(st[4] < self.zupt_gyro and var < self.zupt_acc**2)
         ctx = self._ctx
         ctx["mode"] = MODES[self.mode]
         ctx["t"] = t_state
@@ -901,7 +892,7 @@ class Navigator:
             # the core models (fixed state order, body-frame sensor states): two compiled calls
             self.nav = _kk.correct_nav(self.nav, x)
             _nk.reset_core_states(x, self.gyro_cal, self.acc_cal)
-            self._bias = None
+            self._bias = (self.gyro_cal, self.acc_cal)  # the sensor states are zero now
             return
         if self._fast_correct:
             self.nav = _kk.correct_nav(self.nav, x)  # the core models' compiled eqs. 14-15
@@ -1098,10 +1089,17 @@ class _GainStats:
 
     def add(self, k1: float, k2: float, code: int) -> None:
         self.n += 1
-        for acc, v in ((self.k1, k1), (self.k2, k2)):
-            acc[0] = min(acc[0], v)
-            acc[1] = max(acc[1], v)
-            acc[2] += v
+        a, b = self.k1, self.k2
+        if k1 < a[0]:
+            a[0] = k1
+        if k1 > a[1]:
+            a[1] = k1
+        a[2] += k1
+        if k2 < b[0]:
+            b[0] = k2
+        if k2 > b[1]:
+            b[1] = k2
+        b[2] += k2
         self.by_control[code] += 1
 
     def summary(self) -> dict[str, Any]:

@@ -90,3 +90,41 @@ def reset_core_states(x: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray) 
         acc_cal[a] += x[12 + a]
         x[6 + a] = 0.0
         x[12 + a] = 0.0
+
+
+@njit
+def epoch_prep(
+    nav: np.ndarray, stats: np.ndarray, f_b: np.ndarray, gyro_still: float, acc_still: float
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """What an epoch needs from its block, in one call.
+
+    Returns ``dcm_nb`` (3, 3) of ``nav``, the mean specific force in the nav frame ``f_n`` (3,)
+    and whether the block was a standstill (largest |gyro| below ``gyro_still`` [rad/s] and the
+    spread of |acc| below ``acc_still`` [m/s^2], over at least 5 samples). ``f_b`` (3,) is updated
+    in place to the block's mean specific force when the block has samples (``stats`` as filled by
+    :func:`compensate_increments`).
+    """
+    # the body of dcm_from_quat1, inlined: kernels behind the lazy decorator cannot call each other
+    w, x, y, z = nav[6], nav[7], nav[8], nav[9]
+    dcm = np.empty((3, 3))
+    dcm[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    dcm[0, 1] = 2.0 * (x * y - w * z)
+    dcm[0, 2] = 2.0 * (x * z + w * y)
+    dcm[1, 0] = 2.0 * (x * y + w * z)
+    dcm[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    dcm[1, 2] = 2.0 * (y * z - w * x)
+    dcm[2, 0] = 2.0 * (x * z - w * y)
+    dcm[2, 1] = 2.0 * (y * z + w * x)
+    dcm[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    if stats[3] > 0.0:
+        for a in range(3):
+            f_b[a] = stats[a] / stats[3]
+    f_n = np.empty(3)
+    for r in range(3):
+        f_n[r] = dcm[r, 0] * f_b[0] + dcm[r, 1] * f_b[1] + dcm[r, 2] * f_b[2]
+    still = False
+    if stats[8] >= 5.0:
+        mean = stats[6] / stats[8]
+        var = max(stats[7] / stats[8] - mean * mean, 0.0)
+        still = stats[4] < gyro_still and var < acc_still * acc_still
+    return dcm, f_n, still

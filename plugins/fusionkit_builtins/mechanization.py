@@ -8,7 +8,7 @@ propagated block by block is identical to one call over the whole drive.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -93,10 +93,20 @@ class StancicDualRate(Mechanization):
         self._carry = None
 
 
-def _fast_ok(*arrays: np.ndarray) -> bool:
-    return all(
-        isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous for a in arrays
-    )
+def _fast_ok(nav: Any, dt: Any, dtheta: Any, dvel: Any, out: Any) -> bool:
+    """All five are C-contiguous float64 arrays (what the navigator passes): the kernel may be
+    called directly. Written out, not as a loop: this runs once per filter epoch."""
+    f8 = _F8
+    return (
+        type(nav) is np.ndarray and nav.dtype == f8 and nav.flags.c_contiguous
+        and type(dt) is np.ndarray and dt.dtype == f8 and dt.flags.c_contiguous
+        and type(dtheta) is np.ndarray and dtheta.dtype == f8 and dtheta.flags.c_contiguous
+        and type(dvel) is np.ndarray and dvel.dtype == f8 and dvel.flags.c_contiguous
+        and type(out) is np.ndarray and out.dtype == f8 and out.flags.c_contiguous
+    )  # fmt: skip
+
+
+_F8 = np.dtype(np.float64)
 
 
 def make_stancic(params: StancicParams, ctx: BuildContext) -> StancicDualRate:

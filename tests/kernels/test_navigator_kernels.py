@@ -62,3 +62,26 @@ def test_compiled_equals_plain():
     _plain(nk.reset_core_states)(x2, g2, a2)
     np.testing.assert_array_equal(g1, g2)
     np.testing.assert_array_equal(a1, a2)
+
+
+def test_epoch_prep_gives_the_dcm_the_nav_frame_force_and_the_standstill_flag():
+    rng = np.random.default_rng(6)
+    q = attitude.quat_normalize(rng.normal(size=4))
+    nav = np.concatenate([[0.7, 0.3, 100.0, 1.0, 2.0, 0.0], q])
+    stats = np.zeros(10)
+    stats[0:3] = [0.1, -0.2, -9.8]
+    stats[3] = 1.0
+    stats[4] = 0.001
+    stats[6], stats[7], stats[8] = 100 * 9.8, 100 * 9.8**2, 100
+    f_b = np.zeros(3)
+    dcm, f_n, still = nk.epoch_prep(nav, stats, f_b, 0.01, 0.05)
+    np.testing.assert_allclose(dcm, attitude.dcm_from_quat(q), atol=1e-15)
+    np.testing.assert_allclose(f_b, [0.1, -0.2, -9.8])
+    np.testing.assert_allclose(f_n, attitude.dcm_from_quat(q) @ f_b, atol=1e-14)
+    assert still
+    stats[4] = 0.5  # turning: not a standstill
+    assert not nk.epoch_prep(nav, stats, f_b, 0.01, 0.05)[2]
+    empty = np.zeros(10)
+    f_keep = np.array([1.0, 2.0, 3.0])
+    nk.epoch_prep(nav, empty, f_keep, 0.01, 0.05)  # no samples: the previous mean force is kept
+    np.testing.assert_array_equal(f_keep, [1.0, 2.0, 3.0])
