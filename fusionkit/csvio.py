@@ -302,6 +302,20 @@ class _Parser:
             arr = arr[:, self.perm]
         return arr, lines
 
+    def _loadtxt(self, data: bytes) -> np.ndarray | None:
+        """The C-speed parse of well-formed lines, or None (the caller then locates the bad line)."""
+        try:
+            return np.loadtxt(
+                io.BytesIO(data),
+                delimiter=self.delimiter,
+                comments=None,
+                ndmin=2,
+                usecols=self.usecols,
+                dtype=np.float64,
+            )
+        except ValueError:
+            return None
+
     def _parse(self, buf: bytes, first_line: int, n_nl: int) -> tuple[np.ndarray, np.ndarray]:
         clean = (
             (self.comment is None or self.comment not in buf)
@@ -309,17 +323,7 @@ class _Parser:
             and not (buf.startswith(b"\n"))
         )
         if clean:
-            try:
-                arr = np.loadtxt(
-                    io.BytesIO(buf),
-                    delimiter=self.delimiter,
-                    comments=None,
-                    ndmin=2,
-                    usecols=self.usecols,
-                    dtype=np.float64,
-                )
-            except ValueError:
-                arr = None
+            arr = self._loadtxt(buf)
             if arr is not None and arr.shape[0] == n_nl:
                 if self.usecols is None:
                     if arr.shape[1] == self.n_cols:
@@ -362,17 +366,7 @@ class _Parser:
         if len(idx) < len(raw_lines):
             sub = b"\n".join([raw_lines[i] for i in idx]) + b"\n" if idx else b""
             if idx:
-                try:
-                    arr = np.loadtxt(
-                        io.BytesIO(sub),
-                        delimiter=self.delimiter,
-                        comments=None,
-                        ndmin=2,
-                        usecols=self.usecols,
-                        dtype=np.float64,
-                    )
-                except ValueError:
-                    arr = None
+                arr = self._loadtxt(sub)
                 ok_cols = arr is not None and (
                     arr.shape[1] == self.n_cols
                     if self.usecols is None
