@@ -118,6 +118,19 @@ def gps_measurement(
     return z, H, R
 
 
+def _bins(t: np.ndarray, rate_hz: float) -> tuple[int, int, float]:
+    """Thinning a stream sampled at ``t`` to ``rate_hz``: samples per bin ``k``, the number of
+    samples in whole bins, and the median sample interval [s]."""
+    dt = float(np.median(np.diff(t)))
+    k = max(1, int(round(1.0 / (rate_hz * dt))))
+    return k, (len(t) // k) * k, dt
+
+
+def _bin_mean(x: np.ndarray, k: int, n: int) -> np.ndarray:
+    """Mean of each bin of ``k`` consecutive rows of ``x[:n]`` (leading axis)."""
+    return x[:n].reshape(-1, k, *x.shape[1:]).mean(axis=1)
+
+
 def _count(counts: dict[str, int], key: str) -> None:
     counts[key] = counts.get(key, 0) + 1
 
@@ -288,12 +301,10 @@ class Odometer(AidingSource):
             # thin to rate_hz by averaging the samples of each bin (white noise falls by sqrt(k));
             # each sample averages the interval ending at its t, so a bin's mean belongs to the
             # middle of the bin, not to its end
-            dt = float(np.median(np.diff(t)))
-            k = max(1, int(round(1.0 / (self.p.rate_hz * dt))))
+            k, n, dt = _bins(t, self.p.rate_hz)
             if k > 1:
-                m = (len(t) // k) * k
-                t = t[:m].reshape(-1, k).mean(axis=1) - 0.5 * dt
-                s = s[:m].reshape(-1, k).mean(axis=1)
+                t = _bin_mean(t, k, n) - 0.5 * dt
+                s = _bin_mean(s, k, n)
                 self.std = self.std / math.sqrt(k)
             else:
                 t = t - 0.5 * dt
@@ -446,12 +457,10 @@ class Magnetometer(AidingSource):
             return
         t, m = data.t, data.columns["mag_uT"]
         if len(t) > 1:
-            dt = float(np.median(np.diff(t)))
-            k = max(1, int(round(1.0 / (self.p.rate_hz * dt))))
+            k, n, _ = _bins(t, self.p.rate_hz)
             if k > 1:
-                n = (len(t) // k) * k
                 t = t[k - 1 : n : k]
-                m = m[:n].reshape(-1, k, 3).mean(axis=1)
+                m = _bin_mean(m, k, n)
         self.t, self.mag = t, m
 
     def epochs(self) -> np.ndarray | None:
