@@ -221,6 +221,13 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
     return Inputs(imu_iter(), streams, files, counts)
 
 
+def first_in_bin(t: np.ndarray, rate_hz: float, last_bin: float) -> tuple[np.ndarray, float]:
+    """Keep the first sample of each 1/rate_hz bin of ``t`` (N,), continuing a stream whose previous
+    block ended in bin ``last_bin``; returns the mask and the last bin of this block."""
+    bins = np.floor(t * rate_hz + 1e-9)
+    return bins != np.concatenate(([last_bin], bins[:-1])), float(bins[-1])
+
+
 def _thinned(blocks: Iterable[StreamData], rate_hz: float) -> StreamData:
     """Concatenate blocks keeping at most one row per 1/rate_hz bin (the first of each)."""
     parts = []
@@ -228,9 +235,7 @@ def _thinned(blocks: Iterable[StreamData], rate_hz: float) -> StreamData:
     for block in blocks:
         if len(block) == 0:
             continue
-        bins = np.floor(block.t * rate_hz + 1e-9)
-        keep = bins != np.concatenate(([last], bins[:-1]))
-        last = float(bins[-1])
+        keep, last = first_in_bin(block.t, rate_hz, last)
         parts.append(block.select(keep))
     if not parts:
         raise InputError("inputs.reference: no samples")
@@ -290,9 +295,7 @@ class _Output:
     def _thin(self, t: np.ndarray, rate: float | None, last: float) -> tuple[np.ndarray, float]:
         if rate is None or len(t) == 0:
             return np.ones(len(t), bool), last
-        bins = np.floor(t * rate + 1e-9)
-        prev = np.concatenate(([last], bins[:-1]))
-        return bins != prev, float(bins[-1])
+        return first_in_bin(t, rate, last)
 
     def write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
         from fusionkit.attitude import euler_from_quat
