@@ -27,14 +27,30 @@ Position
     ``_deg`` in the column name), ellipsoidal height ``h`` in metres, WGS-84.
 Navigation state
     A float64 array of 10: ``[lat, lon, h, vn, ve, vd, qw, qx, qy, qz]``
-    (see :mod:`fusionkit.navstate`).
+    (the layout every mechanization and error model shares).
 Errors
     ``delta = computed - true`` everywhere; attitude error ``phi`` is defined
     by ``dcm_nb_computed = (I - [phi x]) dcm_nb_true``.
 Time
     ``t`` in seconds on the input files' scale; simulated drives start at 0.
+
+Layout (docs/architecture.md)
+-----------------------------
+``fusionkit.plugin``   the plugin API (the only door between the engine and a plugin)
+``fusionkit.nav``      the physics: Earth model, attitude, strapdown, sensors, error model, EKF, damping
+``fusionkit.io``       file formats: numeric CSV, fixed-point text output, time scales, run directories
+``fusionkit.config``   YAML with line numbers -> validated pydantic config
+``fusionkit.sim``      trajectories and the sensor simulator
+``fusionkit.engine``   assembly, inputs and the navigator's parts
+``fusionkit.eval``     metrics, outage protocols, Allan variance
+``fusionkit.study``    ablations, reports, benchmarks
+``fusionkit.cli``      the ``fusionkit`` command
 """
+
+from fusionkit._moved import install as _install_moved
 
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]
+
+_install_moved()

@@ -134,7 +134,7 @@ class BuildContext:
     Attributes
     ----------
     sensors : Any
-        The validated ``sensors`` config section (:class:`fusionkit.sensors.SensorsSpec`),
+        The validated ``sensors`` config section (:class:`fusionkit.nav.sensors.SensorsSpec`),
         the one home of sensor noise figures.
     base_dir : Path
         Directory of the config file (relative paths resolve against it).
@@ -189,6 +189,26 @@ class StreamData:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    @classmethod
+    def concat(cls, blocks: list[StreamData]) -> StreamData:
+        """One stream from consecutive blocks of it: rows appended, counts summed, meta merged.
+
+        Stream name and source are the first block's; a single block is returned as it is.
+        """
+        if not blocks:
+            raise ValueError("StreamData.concat: no blocks")
+        b0 = blocks[0]
+        if len(blocks) == 1:
+            return b0
+        counts: dict[str, int] = {}
+        meta: dict[str, Any] = {}
+        for b in blocks:
+            for k, v in b.counts.items():
+                counts[k] = counts.get(k, 0) + v
+            meta.update(b.meta)
+        cols = {k: np.concatenate([b.columns[k] for b in blocks]) for k in b0.columns}
+        return cls(b0.stream, np.concatenate([b.t for b in blocks]), cols, b0.source, counts, meta)
 
     def select(self, mask: np.ndarray) -> StreamData:
         """The rows where ``mask`` is true (a boolean array of shape (N,))."""

@@ -120,7 +120,7 @@ OPTIONAL_COLUMNS: dict[str, dict[str, tuple[int, ...]]] = {
 #: Characters a component name may not contain: it is a YAML key and a ``--set`` path step.
 _BAD_NAME_CHARS = frozenset(".[]=: \t\n")
 
-#: Fields every input stream has (:class:`fusionkit.config.StreamCommon`) plus the tag.
+#: Fields every input stream has (:class:`fusionkit.config.loader.StreamCommon`) plus the tag.
 _STREAM_FIELDS = frozenset(
     {"format", "path", "mounting_rpy_deg", "lever_arm_m", "time_offset_s", "declination_deg"}
 )
@@ -180,7 +180,7 @@ def nav_state(
 ) -> np.ndarray:
     """A navigation state (10,) ``[lat, lon, h, vn, ve, vd, qw, qx, qy, qz]`` of a car driving
     north-east at 10 m/s, slightly tilted (SI, radians, unit quaternion)."""
-    from fusionkit.attitude import quat_from_euler
+    from fusionkit.nav.attitude import quat_from_euler
 
     q = np.asarray(quat_from_euler(np.radians(np.asarray(rpy_deg, dtype=np.float64))), dtype=np.float64)
     return np.concatenate(
@@ -195,10 +195,10 @@ def nav_state(
 def imu_noise(**overrides: Any) -> ImuNoise:
     """:class:`~fusionkit.plugin.ImuNoise` of a consumer MEMS IMU (built by the core's spec model).
 
-    Keyword arguments override :class:`fusionkit.sensors.ImuSpec` fields
+    Keyword arguments override :class:`fusionkit.nav.sensors.ImuSpec` fields
     (``arw_deg_per_sqrt_h=0.1``).
     """
-    from fusionkit.sensors import ImuSpec
+    from fusionkit.nav.sensors import ImuSpec
 
     fields: dict[str, Any] = {
         "arw_deg_per_sqrt_h": 0.3,
@@ -217,7 +217,7 @@ def imu_noise(**overrides: Any) -> ImuNoise:
 def build_context(base_dir: Path | str | None = None, seed: int = 0, **options: Any) -> BuildContext:
     """A :class:`~fusionkit.plugin.BuildContext` with the default ``sensors`` section
     (GPS 2 m / 0.1 m/s, odometer 0.05 m/s) and run options (``min_sats``, ``max_pdop``, ``outages``)."""
-    from fusionkit.sensors import SensorsSpec
+    from fusionkit.nav.sensors import SensorsSpec
 
     sensors = SensorsSpec.model_validate(
         {"gps": {"pos_std_m": 2.0, "vel_std_mps": 0.1}, "odometer": {"speed_std_mps": 0.05}}
@@ -249,7 +249,7 @@ def aiding_context(nav: np.ndarray, mode: str = "NAV", t: float = 200.0, **extra
     Keys: ``mode``, ``t`` [s], ``dcm_nb`` (3, 3), ``stationary``, ``omega_ib_b`` (3,)
     [rad/s], ``f_b`` (3,) [m/s^2], ``dt_extrap`` [s]; ``extra`` adds or replaces keys.
     """
-    from fusionkit.attitude import dcm_from_quat
+    from fusionkit.nav.attitude import dcm_from_quat
 
     dcm_nb = np.asarray(dcm_from_quat(nav[6:10]), dtype=np.float64)
     ctx: dict[str, Any] = {
@@ -274,7 +274,7 @@ def make_registry(plugins: Sequence[Any] | None = None, disable: Iterable[str] =
 
 
 def install_plugins(plugins: Sequence[Any], setattr_: Callable[..., Any] | None = None) -> Callable[[], None]:
-    """Make ``plugins`` the installed set seen by :func:`fusionkit.config.load_config` and the CLI.
+    """Make ``plugins`` the installed set seen by :func:`fusionkit.config.loader.load_config` and the CLI.
 
     Replaces the registry cache of :mod:`fusionkit.manager` (``plugins.disable`` and
     ``--disable`` still apply). ``setattr_`` is ``monkeypatch.setattr`` under pytest
@@ -345,7 +345,7 @@ def check_component_spec(spec: Any, ctx: BuildContext | None = None, provider: s
         _fail(
             who,
             f"reader params {spec.params.__name__} declare {sorted(fields & _STREAM_FIELDS)}, "
-            "which every stream already has (fusionkit.config.StreamCommon)",
+            "which every stream already has (fusionkit.config.loader.StreamCommon)",
         )
     try:
         params = spec.params()
@@ -767,7 +767,7 @@ if pytest is not None:
 
     @pytest.fixture
     def fk_error_model() -> ErrorModel:
-        """The core's 15-state error model (:class:`fusionkit.errormodel.Stancic15`), for aiding tests."""
-        from fusionkit.errormodel import Stancic15
+        """The core's 15-state error model (:class:`fusionkit.nav.errormodel.Stancic15`), for aiding tests."""
+        from fusionkit.nav.errormodel import Stancic15
 
         return Stancic15()

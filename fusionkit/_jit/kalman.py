@@ -3,14 +3,14 @@
 Each kernel is written as explicit loops over float64 arrays and is self-contained
 (a kernel compiled by :func:`fusionkit._jit.njit` cannot call another lazily
 compiled one), so the matrix products are spelled out in place. The public numpy
-API lives in :mod:`fusionkit.errormodel` and :mod:`fusionkit.kalman`; the tests hold
+API lives in :mod:`fusionkit.nav.errormodel` and :mod:`fusionkit.nav.kalman`; the tests hold
 every kernel equal to that API and to its own plain-Python twin (``kernel.py_func``).
 
 The Earth terms (radii of eq. 5, WGS-84 normal gravity and its gradients) and the
 quaternion-to-DCM conversion are evaluated inline here: the numpy functions of
-:mod:`fusionkit.earth` and :mod:`fusionkit.attitude` cost several microseconds per
+:mod:`fusionkit.nav.earth` and :mod:`fusionkit.nav.attitude` cost several microseconds per
 scalar call, more than this whole kernel. The formulas are the same (the constants
-are imported from :mod:`fusionkit.earth`) and ``tests/filter`` checks them against
+are imported from :mod:`fusionkit.nav.earth`) and ``tests/filter`` checks them against
 those modules to 1e-12.
 
 State order (15): ``dVn dVe dVd phiN phiE phiD wdrN wdrE wdrD dlat dlon dh BN BE BD``.
@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from fusionkit._jit import njit
-from fusionkit.earth import (
+from fusionkit.constants import (
     A_WGS84,
     E2_WGS84,
     F_WGS84,

@@ -78,7 +78,7 @@ def compensate_increments(
 
 @njit
 def reset_core_states(x: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray) -> None:
-    """After the feedback of the core 15-state models (state order of ``fusionkit.errormodel``):
+    """After the feedback of the core 15-state models (state order of ``fusionkit.nav.errormodel``):
     zero the navigation errors, move the body-frame gyro (6:9) and accelerometer (12:15) error
     estimates into the IMU calibration and zero them. In place."""
     for i in range(6):

@@ -1,4 +1,4 @@
-"""Compiled strapdown kernel (eqs. 1-6); the public API is :mod:`fusionkit.strapdown`.
+"""Compiled strapdown kernel (eqs. 1-6); the public API is :mod:`fusionkit.nav.strapdown`.
 
 One function, :func:`propagate_kernel`, written as an explicit scalar loop over
 float64 arrays so that numba compiles it to straight-line code. With
@@ -6,7 +6,7 @@ float64 arrays so that numba compiles it to straight-line code. With
 runs as plain Python: that is the reference path the tests compare against.
 
 The algorithm, its coefficients and the carry layout are documented in
-``docs/strapdown.md`` and in :mod:`fusionkit.strapdown`.
+``docs/strapdown.md`` and in :mod:`fusionkit.nav.strapdown`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from fusionkit._jit import njit
-from fusionkit.earth import (
+from fusionkit.constants import (
     A_WGS84,
     E2_WGS84,
     F_WGS84,

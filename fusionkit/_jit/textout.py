@@ -1,4 +1,4 @@
-"""Compiled fixed-point CSV writer; the public API is :mod:`fusionkit.textout`.
+"""Compiled fixed-point CSV writer; the public API is :mod:`fusionkit.io.textout`.
 
 :func:`format_fixed_kernel` writes the rows of a float64 table as ASCII text
 into a preallocated ``uint8`` buffer, each column in fixed point with its own

@@ -20,7 +20,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
-from fusionkit.earth import A_WGS84, E2_WGS84
+from fusionkit.nav.earth import A_WGS84, E2_WGS84
 from fusionkit.plugin import (
     AidingSource,
     BuildContext,

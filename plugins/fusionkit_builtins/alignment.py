@@ -16,9 +16,9 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from fusionkit import earth
-from fusionkit.attitude import dcm_from_euler, quat_from_euler
 from fusionkit.errors import InputError
+from fusionkit.nav import earth
+from fusionkit.nav.attitude import dcm_from_euler, quat_from_euler
 from fusionkit.plugin import (
     Alignment,
     AlignmentResult,

@@ -2,10 +2,10 @@
 ``maneuver_adaptive`` (the paper) and ``scheduled`` (its stated future work).
 
 A policy returns the magnitudes ``(k1 [1/s], k2 [1/m])`` for the coming block; the
-stable signs live in the error model's ``K_u`` (:func:`fusionkit.errormodel.control_gain`).
+stable signs live in the error model's ``K_u`` (:func:`fusionkit.nav.errormodel.control_gain`).
 Policies see one :class:`~fusionkit.plugin.EpochInfo` per aiding epoch, never samples.
 Every gain set a config can produce is checked for stability at ``update_dt_s``
-(:func:`fusionkit.damping.check_stable`).
+(:func:`fusionkit.nav.damping.check_stable`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from fusionkit import damping as dm
+from fusionkit.nav import damping as dm
 from fusionkit.plugin import BuildContext, ComponentSpec, DampingPolicy, EpochInfo, Params, hookimpl
 
 #: Table III's gains in SI (k1 = 20.5e-3 1/s; k2 = 12.35e-6 and 10.35e-6 1/m).

@@ -1,6 +1,6 @@
 """Builtin error models (the ``error_model`` slot): ``stancic15`` and ``conventional15``.
 
-Thin wrappers of :mod:`fusionkit.errormodel` (state order, conventions and the
+Thin wrappers of :mod:`fusionkit.nav.errormodel` (state order, conventions and the
 derivation are documented there and in ``docs/error-model.md``).
 """
 
@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from fusionkit.errormodel import Conventional15, Stancic15
+from fusionkit.nav.errormodel import Conventional15, Stancic15
 from fusionkit.plugin import BuildContext, ComponentSpec, Params, hookimpl
 
 

@@ -1,7 +1,7 @@
 """The ``spec`` IMU model: the sensor datasheet (``sensors.imu``) as an ``imu_model`` component.
 
 * :meth:`SpecImuModel.noise` -- the filter's stochastic figures, from ``sensors.imu``
-  (:meth:`fusionkit.sensors.ImuSpec.noise`), so Q is built from the same numbers the
+  (:meth:`fusionkit.nav.sensors.ImuSpec.noise`), so Q is built from the same numbers the
   simulator corrupts the truth with.
 * :meth:`SpecImuModel.compensate` -- removes known deterministic errors (the paper's
   "correction block"): the calibration given in the params, plus, with
@@ -10,7 +10,7 @@
   calibration of Table I).
   ``w_c = (I + S)^-1 (w_m - b)``.
 * :meth:`SpecImuModel.corrupt` -- simulation: the error model of
-  :class:`fusionkit.simulate.ImuCorruptor`, state carried across blocks.
+  :class:`fusionkit.sim.simulate.ImuCorruptor`, state carried across blocks.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from fusionkit.nav.sensors import ImuSpec, NonNegVec3, Vec3, vec3
 from fusionkit.plugin import BuildContext, ComponentSpec, ImuModel, ImuNoise, Params, hookimpl
-from fusionkit.sensors import ImuSpec, NonNegVec3, Vec3, vec3
 
 _DEG = math.pi / 180.0
 _MG = 9.80665e-3
@@ -101,7 +101,7 @@ class SpecImuModel(ImuModel):
     def corrupt(
         self, t: np.ndarray, gyro_radps: np.ndarray, acc_mps2: np.ndarray, rng: np.random.Generator
     ) -> tuple[np.ndarray, np.ndarray]:
-        from fusionkit.simulate import ImuCorruptor
+        from fusionkit.sim.simulate import ImuCorruptor
 
         t = np.asarray(t, dtype=np.float64)
         if self._corruptor is None:

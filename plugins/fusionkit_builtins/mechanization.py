@@ -1,6 +1,6 @@
 """Builtin mechanization: the paper's dual-rate strapdown INS (eqs. 1-6).
 
-A thin wrapper of :func:`fusionkit.strapdown.propagate` for the ``mechanization``
+A thin wrapper of :func:`fusionkit.nav.strapdown.propagate` for the ``mechanization``
 slot: it keeps the multi-sample history (coning/sculling increments and the
 slow-rate Earth terms) between the navigator's block calls, so that a drive
 propagated block by block is identical to one call over the whole drive.
@@ -13,8 +13,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from fusionkit import strapdown
 from fusionkit._jit import strapdown as _ks
+from fusionkit.nav import strapdown
 from fusionkit.plugin import BuildContext, ComponentSpec, Mechanization, Params, hookimpl
 
 
@@ -64,7 +64,7 @@ class StancicDualRate(Mechanization):
         dvel_b: np.ndarray,
         out: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Propagate over one block; see :func:`fusionkit.strapdown.propagate` (shapes, units).
+        """Propagate over one block; see :func:`fusionkit.nav.strapdown.propagate` (shapes, units).
 
         The first call after construction or :meth:`reset` starts without coning
         history; later calls continue the previous block seamlessly.

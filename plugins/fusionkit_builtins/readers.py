@@ -32,8 +32,9 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from fusionkit import timescale as ts
-from fusionkit.csvio import (
+from fusionkit.errors import InputError
+from fusionkit.io import timescale as ts
+from fusionkit.io.csvio import (
     NATIVE_COLUMNS,
     BadLines,
     check_increasing,
@@ -41,7 +42,6 @@ from fusionkit.csvio import (
     iter_numeric_csv,
     read_header,
 )
-from fusionkit.errors import InputError
 from fusionkit.plugin import (
     STREAMS,
     BuildContext,
@@ -390,7 +390,7 @@ def _increments_to_rates(
 # fusionkit_csv: the native formats
 
 
-# the native headers live in the core (fusionkit.csvio.NATIVE_COLUMNS): one definition for
+# the native headers live in the core (fusionkit.io.csvio.NATIVE_COLUMNS): one definition for
 # the simulator that writes them, this reader and the pipeline
 
 

@@ -1,7 +1,7 @@
 """Small fake plugins covering every slot, for the config and CLI tests (registered through the
 ``plugins=`` seam, so the tests do not depend on which builtins exist yet).
 
-Component names follow :data:`fusionkit.config.SLOT_DEFAULTS`, so a config may leave those slots out.
+Component names follow :data:`fusionkit.config.loader.SLOT_DEFAULTS`, so a config may leave those slots out.
 """
 
 from __future__ import annotations

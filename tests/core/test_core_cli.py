@@ -1,5 +1,5 @@
 """The ``fusionkit`` command: exit codes (0 ok, 1 unexpected, 2 bad input), messages on stderr,
-``--version``, ``plugins [--json]``, ``schema``, ``validate`` (fusionkit.cli.main with capsys)."""
+``--version``, ``plugins [--json]``, ``schema``, ``validate`` (fusionkit.cli.main.main with capsys)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 import fusionkit
-import fusionkit.cli
-from fusionkit.cli import main
+import fusionkit.cli.main
+from fusionkit.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,7 +46,7 @@ def test_version(capsys):
 
 def test_version_of_the_installed_command_matches_the_package():
     exe = ROOT / ".venv" / "bin" / "fusionkit"
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "fusionkit.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "fusionkit.cli.main"]
     proc = subprocess.run([*cmd, "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"fusionkit {fusionkit.__version__}"
@@ -117,7 +117,7 @@ def test_unexpected_failure_is_exit_1_one_line_without_traceback(fakes, monkeypa
     def boom(args):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(fusionkit.cli, "cmd_plugins", boom)
+    monkeypatch.setattr(fusionkit.cli.main, "cmd_plugins", boom)
     code, out, err = _run(capsys, "plugins")
     assert code == 1
     assert (
@@ -132,7 +132,7 @@ def test_unexpected_failure_is_exit_1_one_line_without_traceback(fakes, monkeypa
 
 def test_unexpected_failure_in_a_real_process():
     code = (
-        "import sys, fusionkit.cli as c\n"
+        "import sys, fusionkit.cli.main as c\n"
         "def boom(args): raise RuntimeError('disk on fire')\n"
         "c.cmd_plugins = boom\n"
         "sys.exit(c.main(sys.argv[1:]))\n"

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-import fusionkit.config
-from fusionkit.config import load_config
+import fusionkit.config.loader
+from fusionkit.config.loader import load_config
 from fusionkit.errors import InputError
 
 
@@ -104,7 +104,7 @@ def test_value_out_of_range(fakes, write):
 
 
 def test_slot_without_name_when_the_default_is_not_installed(fakes, write, monkeypatch):
-    monkeypatch.setitem(fusionkit.config.SLOT_DEFAULTS, "damping", "not_installed")
+    monkeypatch.setitem(fusionkit.config.loader.SLOT_DEFAULTS, "damping", "not_installed")
     path = write(
         "bad.yaml",
         """

@@ -1,12 +1,12 @@
-"""``extends:`` chains and ``--set`` overrides (fusionkit.yamlio through fusionkit.config)."""
+"""``extends:`` chains and ``--set`` overrides (fusionkit.config.yamlio through fusionkit.config.loader)."""
 
 from __future__ import annotations
 
 import pytest
 
-from fusionkit.config import load_config, resolve_document
+from fusionkit.config.loader import load_config, resolve_document
+from fusionkit.config.yamlio import Document, apply_overrides, load_document, parse_override
 from fusionkit.errors import InputError
-from fusionkit.yamlio import Document, apply_overrides, load_document, parse_override
 
 BASE = """
 seed: 7

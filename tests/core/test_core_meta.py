@@ -11,12 +11,12 @@ from pathlib import Path
 import pytest
 from pydantic import BaseModel, ValidationError
 
-import fusionkit.config
+import fusionkit.config.loader
 from fusionkit import hookspecs
-from fusionkit.config import config_model, load_config
+from fusionkit.config.loader import config_model, load_config
+from fusionkit.config.yamlio import Document, validate, validation_messages
 from fusionkit.errors import InputError
 from fusionkit.plugin import ComponentSpec, Params, hookimpl
-from fusionkit.yamlio import Document, validate, validation_messages
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"

@@ -1,8 +1,8 @@
 """Fake run functions for the ablation-engine tests (module level, so they pickle).
 
-``fake_runner`` stands in for :func:`fusionkit.pipeline.run_data`: it builds a
+``fake_runner`` stands in for :func:`fusionkit.engine.pipeline.run_data`: it builds a
 straight 10 m/s northbound reference and an estimate whose error grows linearly
-inside each outage window, scores it with :func:`fusionkit.metrics.evaluate`
+inside each outage window, scores it with :func:`fusionkit.eval.metrics.evaluate`
 and returns a report like the pipeline's. The error scale depends on the seed
 and on ``fake.scale`` in the config, so variants and seeds differ.
 
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from fusionkit import earth
-from fusionkit.ablate import config_digest
-from fusionkit.metrics import evaluate
-from fusionkit.protocols import resolve_outages
+from fusionkit.eval.metrics import evaluate
+from fusionkit.eval.protocols import resolve_outages
+from fusionkit.nav import earth
+from fusionkit.study.ablate import config_digest
 
 LAT0 = np.radians(45.0)
 LON0 = np.radians(15.0)

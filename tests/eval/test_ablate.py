@@ -20,7 +20,8 @@ import fk_eval_fakes
 import pytest
 import yaml
 
-from fusionkit.ablate import (
+from fusionkit.errors import InputError
+from fusionkit.study.ablate import (
     _yaml_value,
     cmd_ablate,
     config_digest,
@@ -28,7 +29,6 @@ from fusionkit.ablate import (
     plan_runs,
     run_hash,
 )
-from fusionkit.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -184,7 +184,7 @@ def test_plan_pairs_seeds_and_hashes_configs_and_inputs(tmp_path):
 
 
 def test_hash_changes_with_the_code(tmp_path, monkeypatch):
-    import fusionkit.ablate as ablate
+    import fusionkit.study.ablate as ablate
 
     path = make_ablation(tmp_path, seeds=(1,))
     before = [r.hash for r in plan_runs(load_ablation(path))]
@@ -335,7 +335,7 @@ def _spawn(path: Path, out: Path, workers: int = 2) -> subprocess.Popen:
         [
             sys.executable,
             "-m",
-            "fusionkit.ablate",
+            "fusionkit.study.ablate",
             str(path),
             "--out",
             str(out),
@@ -460,7 +460,7 @@ def test_module_command_line(tmp_path):
         [
             sys.executable,
             "-m",
-            "fusionkit.ablate",
+            "fusionkit.study.ablate",
             str(path),
             "--out",
             str(tmp_path / "o"),
@@ -481,7 +481,7 @@ def test_module_command_line(tmp_path):
         [
             sys.executable,
             "-m",
-            "fusionkit.ablate",
+            "fusionkit.study.ablate",
             str(tmp_path / "nope.yaml"),
             "--out",
             str(tmp_path / "o"),
@@ -496,7 +496,7 @@ def test_module_command_line(tmp_path):
 
 
 def test_workers_that_cannot_start_stop_the_ablation_with_a_clear_error(tmp_path, monkeypatch):
-    from fusionkit.ablate import AblationError
+    from fusionkit.study.ablate import AblationError
 
     path = make_ablation(tmp_path / "abl", seeds=(1, 2, 3))
     (tmp_path / "fk_eval_exit_on_import.py").write_text("import os\nos._exit(5)\n")

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from fusionkit import earth
-from fusionkit.metrics import (
+from fusionkit.eval.metrics import (
     chi2_band,
     evaluate,
     interpolate_trajectory,
@@ -19,6 +18,7 @@ from fusionkit.metrics import (
     rms,
     wrap_angle,
 )
+from fusionkit.nav import earth
 
 LAT0 = math.radians(45.0)
 LON0 = math.radians(15.0)

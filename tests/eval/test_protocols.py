@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fusionkit.errors import InputError
-from fusionkit.protocols import (
+from fusionkit.eval.protocols import (
     DRIVE_0708_15S,
     DRIVE_0708_30S,
     dynamics,

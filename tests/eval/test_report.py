@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
-from fusionkit import earth
 from fusionkit.errors import InputError
-from fusionkit.report import cmd_compare, cmd_report, load_run, read_trajectory
+from fusionkit.nav import earth
+from fusionkit.study.report import cmd_compare, cmd_report, load_run, read_trajectory
 
 pytest.importorskip("matplotlib", reason="the plot extra (matplotlib) is not installed")
 
@@ -203,7 +203,7 @@ def test_run_data_read_back(tmp_path):
     assert set(run.streams) >= {"gps", "reference", "imu"}
     assert run.windows == [tuple(w) for w in WINDOWS]
     # the errors plot scores the estimate against truth.csv: a 0.2 m north offset before the outages
-    from fusionkit.metrics import errors_at_reference
+    from fusionkit.eval.metrics import errors_at_reference
 
     err = errors_at_reference(run.traj, run.reference())
     before = err["t"] < 50

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from fusionkit.ablate import cmd_ablate, load_ablation, plan_runs
+from fusionkit.study.ablate import cmd_ablate, load_ablation, plan_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 ABLATIONS = sorted((ROOT / "configs" / "ablations").glob("*.yaml"))
@@ -39,7 +39,7 @@ def test_ablation_files_are_shipped():
 @pytest.mark.parametrize("path", ABLATIONS, ids=[p.name for p in ABLATIONS])
 def test_shipped_ablation_plans_and_validates(path):
     _need_bases(path)
-    from fusionkit.config import load_config_data
+    from fusionkit.config.loader import load_config_data
 
     abl = load_ablation(path)
     runs = plan_runs(abl)
@@ -88,7 +88,7 @@ def test_paper_table3_is_table_iii():
 def test_smoke_ablation_runs_the_pipeline(tmp_path):
     path = ROOT / "configs" / "ablations" / "smoke.yaml"
     _need_bases(path)
-    pytest.importorskip("fusionkit.pipeline")
+    pytest.importorskip("fusionkit.engine.pipeline")
     rc = cmd_ablate(path, tmp_path / "smoke", workers=2, progress=False)
     summary = json.loads((tmp_path / "smoke" / "summary.json").read_text())
     assert rc == 0, summary["failed"]

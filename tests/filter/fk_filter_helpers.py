@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fusionkit import attitude
+from fusionkit.nav import attitude
 from fusionkit.plugin import ImuNoise
 
 

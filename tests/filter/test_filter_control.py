@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from fk_filter_helpers import imu_noise, make_nav
 
-from fusionkit import damping, earth
-from fusionkit import errormodel as em
+from fusionkit.nav import damping, earth
+from fusionkit.nav import errormodel as em
 
 K1, K2 = 0.0205, 12.35e-6  # Table III (first row) in SI
 

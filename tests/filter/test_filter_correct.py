@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from fk_filter_helpers import imu_noise, jit_pair, make_nav
 
-from fusionkit import attitude, earth
-from fusionkit import errormodel as em
 from fusionkit._jit import kalman as jk
+from fusionkit.nav import attitude, earth
+from fusionkit.nav import errormodel as em
 
 
 def _random_error(rng, scale=1.0):

@@ -15,9 +15,9 @@ import numpy as np
 from fk_filter_helpers import imu_noise, make_nav
 from scipy.linalg import expm
 
-from fusionkit import attitude
-from fusionkit import errormodel as em
-from fusionkit import kalman as kf
+from fusionkit.nav import attitude
+from fusionkit.nav import errormodel as em
+from fusionkit.nav import kalman as kf
 
 K1, K2 = 0.0205, 12.35e-6
 

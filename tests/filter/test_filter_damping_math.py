@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fusionkit import damping
+from fusionkit.nav import damping
 
 
 def test_gains_from_xi_w0_round_trip():

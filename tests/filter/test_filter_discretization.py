@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from fk_filter_helpers import STATES, imu_noise, jit_pair, make_nav
 
-from fusionkit import attitude
-from fusionkit import errormodel as em
 from fusionkit._jit import kalman as jk
+from fusionkit.nav import attitude
+from fusionkit.nav import errormodel as em
 
 SCALE = np.array([1.0] * 3 + [1e-3] * 3 + [1e-5] * 3 + [1e-6, 1e-6, 5.0] + [1e-2] * 3)
 
@@ -107,7 +107,7 @@ def test_compiled_equals_plain():
 
 def _turn(t, w, v=10.0, yaw0=0.3):
     """A level car turning at ``w`` [rad/s]: state and NED specific force at time t."""
-    from fusionkit import earth
+    from fusionkit.nav import earth
 
     yaw = yaw0 + w * t
     nav = make_nav(45.0, [v * np.cos(yaw), v * np.sin(yaw), 0.0], rpy_deg=(0, 0, np.degrees(yaw)))

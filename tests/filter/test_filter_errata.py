@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fusionkit import attitude, earth
+from fusionkit.nav import attitude, earth
 
 
 def test_eq2_nav_frame_update_is_the_conjugate():

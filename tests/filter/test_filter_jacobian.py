@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from fk_filter_helpers import STATES, imu_noise, jit_pair, make_nav
 
-from fusionkit import attitude, earth
-from fusionkit import errormodel as em
 from fusionkit._jit import kalman as jk
+from fusionkit.nav import attitude, earth
+from fusionkit.nav import errormodel as em
 
 BETA = np.array([1 / 300.0, 1 / 200.0, 1 / 100.0])
 #: central-difference steps per state (dV m/s, phi rad, drift rad/s, dlat/dlon rad, dh m, B m/s^2)
@@ -211,7 +211,7 @@ def test_kernel_equals_numpy_reference(case, frame, noise):
 
 
 def test_kernel_earth_terms_match_earth_module():
-    """The kernel's inline radii/gravity are fusionkit.earth's (tested through F entries)."""
+    """The kernel's inline radii/gravity are fusionkit.nav.earth's (tested through F entries)."""
     for lat_deg in (0.0, 17.0, 45.0, 71.0):
         nav = make_nav(lat_deg, [3.0, 4.0, 0.0], h=850.0)
         lat, h = nav[0], nav[2]

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from fk_filter_helpers import imu_noise, jit_pair, make_nav
 
-from fusionkit import errormodel as em
-from fusionkit import kalman as kf
 from fusionkit._jit import kalman as jk
+from fusionkit.nav import errormodel as em
+from fusionkit.nav import kalman as kf
 
 
 def _spd(rng, n, scale=1.0):

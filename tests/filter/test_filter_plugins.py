@@ -11,9 +11,9 @@ import pytest
 from fk_filter_helpers import make_nav
 from pydantic import ValidationError
 
-from fusionkit import damping as dm
-from fusionkit import errormodel as em
 from fusionkit import testing
+from fusionkit.nav import damping as dm
+from fusionkit.nav import errormodel as em
 from fusionkit.plugin import EpochInfo
 
 

@@ -11,8 +11,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fusionkit import attitude as att
-from fusionkit import earth
+from fusionkit.nav import attitude as att
+from fusionkit.nav import earth
 
 _X, _W = np.polynomial.legendre.leggauss(8)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from fusionkit import attitude as att
+from fusionkit.nav import attitude as att
 
 RNG = np.random.default_rng(7)
 

@@ -6,7 +6,7 @@ import doctest
 
 import pytest
 
-from fusionkit import attitude, earth, strapdown
+from fusionkit.nav import attitude, earth, strapdown
 
 
 @pytest.mark.parametrize("module", [earth, attitude, strapdown], ids=lambda m: m.__name__)

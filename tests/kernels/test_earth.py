@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fusionkit import attitude as att
-from fusionkit import earth
+from fusionkit.nav import attitude as att
+from fusionkit.nav import earth
 
 RNG = np.random.default_rng(20240613)
 

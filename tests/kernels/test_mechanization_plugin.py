@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from fusionkit import attitude as att
-from fusionkit import strapdown
+from fusionkit.nav import attitude as att
+from fusionkit.nav import strapdown
 from fusionkit.plugin import BuildContext, Mechanization
 
 mech = pytest.importorskip("fusionkit_builtins.mechanization")

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fusionkit import attitude
 from fusionkit._jit import JIT_ENABLED
 from fusionkit._jit import navigator as nk
+from fusionkit.nav import attitude
 
 
 def _plain(kernel):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fusionkit import attitude as att
-from fusionkit import earth, strapdown
 from fusionkit._jit import JIT_ENABLED
 from fusionkit._jit.strapdown import propagate_kernel
 from fusionkit.errors import InputError
+from fusionkit.nav import attitude as att
+from fusionkit.nav import earth, strapdown
 
 from ._truth import (
     StationaryMotion,

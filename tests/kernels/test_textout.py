@@ -1,4 +1,4 @@
-"""Fixed-point CSV text (:mod:`fusionkit.textout`) against Python's ``%`` and exact decimals.
+"""Fixed-point CSV text (:mod:`fusionkit.io.textout`) against Python's ``%`` and exact decimals.
 
 Two independent references: Python's ``'%.{d}f' % x`` (what ``trajectory.csv``
 used to be written with) and the exact decimal expansion of every double
@@ -15,10 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from fusionkit import textout
 from fusionkit._jit import JIT_ENABLED
 from fusionkit._jit.textout import format_fixed_kernel
-from fusionkit.textout import format_fixed
+from fusionkit.io import textout
+from fusionkit.io.textout import format_fixed
 
 #: Columns of trajectory.csv (after t): value range and decimals.
 TRAJ_COLUMNS = [

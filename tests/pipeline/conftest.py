@@ -20,7 +20,7 @@ from fk_pipeline_helpers import PAPER, RATE  # noqa: E402
 @pytest.fixture(scope="session")
 def paper_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``fusionkit run configs/paper_adaptive.yaml`` (seed 1) through the CLI entry point."""
-    from fusionkit.cli import main
+    from fusionkit.cli.main import main
 
     out = tmp_path_factory.mktemp("paper_adaptive")
     assert main(["run", str(PAPER), "--out", str(out), "--set", RATE]) == 0

@@ -1,8 +1,8 @@
 """Helpers of the navigator tests: run a config, read its run directory, score it against truth.
 
-Everything here uses the public surface: :func:`fusionkit.pipeline.run_config`, the files a run
+Everything here uses the public surface: :func:`fusionkit.engine.pipeline.run_config`, the files a run
 directory holds (CONTRACTS.md) and the simulator's truth
-(:func:`fusionkit.simulate.simulate_from_config`; the reference does not depend on the seed).
+(:func:`fusionkit.sim.simulate.simulate_from_config`; the reference does not depend on the seed).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from fusionkit import earth
+from fusionkit.nav import earth
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
@@ -42,7 +42,7 @@ TRAJECTORY_COLUMNS = [
 
 def run(config: Path | str, out_dir: Path | None, *overrides: str) -> dict[str, Any]:
     """``fusionkit run CONFIG --out DIR --set ...`` in-process; returns report.json's content."""
-    from fusionkit.pipeline import run_config
+    from fusionkit.engine.pipeline import run_config
 
     return run_config(Path(config), list(overrides), out_dir)
 
@@ -108,8 +108,8 @@ def read_report(run_dir: Path) -> dict[str, Any]:
 
 @functools.lru_cache(maxsize=4)
 def _truth(scenario: str, overrides: tuple[str, ...] = ()) -> Any:
-    from fusionkit.config import load_config
-    from fusionkit.simulate import simulate_from_config
+    from fusionkit.config.loader import load_config
+    from fusionkit.sim.simulate import simulate_from_config
 
     sensors = load_config(PAPER).model.sensors
     return simulate_from_config(Path(scenario), sensors, 1, None, list(overrides)).reference

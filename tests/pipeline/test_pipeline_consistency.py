@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from fk_pipeline_helpers import PAPER, Traj, errors, ned_sigmas, read_table, read_trajectory, run
 
-from fusionkit.metrics import chi2_band
+from fusionkit.eval.metrics import chi2_band
 
 SEEDS = (1, 2, 3)
 DURATION = "inputs.simulate.duration_s=330"  # alignment, 100 s of NAV, the manoeuvring outage
@@ -78,7 +78,7 @@ def _nis(reports: list[dict]) -> tuple[float, float, tuple[float, float]]:
 def test_gps_nis_is_consistent(seeds: list[tuple[Path, dict]]) -> None:
     """Fails with NIS mean ~0.72 if the GPS R is too large: e.g. a simulated stream whose
     ``vel_std_mps`` column holds max(vel_std) on every axis (0.2 m/s against 0.1 m/s horizontal
-    noise; fusionkit/simulate.py, GpsSimulator.apply)."""
+    noise; fusionkit/sim/simulate.py, GpsSimulator.apply)."""
     mean, rms, (lo, hi) = _nis([r for _, r in seeds])
     assert lo < mean < hi, f"NIS mean {mean:.3f} outside [{lo:.3f}, {hi:.3f}]"
     assert abs(rms - math.sqrt(1 + 2 / 6)) < 0.1, f"NIS RMS {rms:.3f}"

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from fk_pipeline_helpers import TRAJECTORY_COLUMNS, read_report, read_table, read_trajectory
 
-from fusionkit.cli import main
+from fusionkit.cli.main import main
 
 MODES = {"INIT", "COARSE", "FINE", "NAV", "PRED"}
 

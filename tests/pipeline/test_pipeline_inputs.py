@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fusionkit.cli import main
-from fusionkit.simulate import simulate_from_config, write_drive
+from fusionkit.cli.main import main
+from fusionkit.sim.simulate import simulate_from_config, write_drive
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -24,8 +24,8 @@ from fk_pipeline_helpers import (
     run,
 )
 
-import fusionkit.pipeline as pipeline
-from fusionkit.cli import main
+import fusionkit.engine.pipeline as pipeline
+from fusionkit.cli.main import main
 
 DURATION_S = 240.0  # alignment (180 s) and a minute of driving
 NAN_IMU_T = (100.5, 150.25, 200.0, 220.01, 230.77)  # stationary (FINE) and moving (NAV)
@@ -34,8 +34,8 @@ NAN_GPS_T = 210.0
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from fusionkit.config import load_config
-    from fusionkit.simulate import simulate_from_config, write_drive
+    from fusionkit.config.loader import load_config
+    from fusionkit.sim.simulate import simulate_from_config, write_drive
 
     d = tmp_path_factory.mktemp("drive")
     sim = simulate_from_config(PAPER_SCENARIO, load_config(PAPER).model.sensors, 1, DURATION_S)

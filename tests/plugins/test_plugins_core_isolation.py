@@ -28,9 +28,9 @@ def _core_modules() -> list[str]:
 
 def test_the_core_has_modules_to_check():
     mods = _core_modules()
-    assert {"fusionkit", "fusionkit.cli", "fusionkit.config", "fusionkit.manager", "fusionkit.plugin"} <= set(
-        mods
-    )
+    expected = {"fusionkit", "fusionkit.cli.main", "fusionkit.config.loader", "fusionkit.manager"}
+    expected.add("fusionkit.plugin")
+    assert expected <= set(mods)
 
 
 def test_importing_every_core_module_loads_no_builtin():

@@ -9,8 +9,8 @@ import sys
 import pytest
 from fk_plugin_fakes import plugin_source
 
-from fusionkit.cli import main
-from fusionkit.config import load_config
+from fusionkit.cli.main import main
+from fusionkit.config.loader import load_config
 from fusionkit.errors import PluginError
 from fusionkit.manager import Provider, Registry, get_plugin_manager, get_registry
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from fusionkit.config import load_config
+from fusionkit.config.loader import load_config
 from fusionkit.errors import InputError
 from fusionkit.manager import Registry, get_plugin_manager
 from fusionkit.testing import check_plugin

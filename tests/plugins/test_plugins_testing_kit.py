@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fusionkit.errormodel import Conventional15, Stancic15
+from fusionkit.nav.errormodel import Conventional15, Stancic15
 from fusionkit.plugin import (
     AidingSource,
     ComponentSpec,
@@ -63,7 +63,7 @@ def test_build_context(fk_build_context, tmp_path):
 
 
 def test_fk_registry_install_makes_load_config_see_the_plugins(fk_registry, tmp_path):
-    from fusionkit.config import load_config
+    from fusionkit.config.loader import load_config
 
     registry = fk_registry(plugins=[("good", GoodPlugin())], install=True)
     assert registry.names("damping") == ["good_gain"]

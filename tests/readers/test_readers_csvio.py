@@ -1,4 +1,4 @@
-"""fusionkit.csvio: round trips, streaming in blocks, golden errors, skip-and-count."""
+"""fusionkit.io.csvio: round trips, streaming in blocks, golden errors, skip-and-count."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fusionkit.csvio import (
+from fusionkit.errors import InputError
+from fusionkit.io.csvio import (
     BadLines,
     CsvWriter,
     check_increasing,
@@ -17,7 +18,6 @@ from fusionkit.csvio import (
     read_numeric_csv,
     write_csv,
 )
-from fusionkit.errors import InputError
 
 IMU = ["t", "gx_radps", "gy_radps", "gz_radps", "ax_mps2", "ay_mps2", "az_mps2"]
 

@@ -14,8 +14,8 @@ from fusionkit_builtins.readers import (
 )
 from pydantic import ValidationError
 
-from fusionkit import timescale as ts
 from fusionkit.errors import InputError
+from fusionkit.io import timescale as ts
 from fusionkit.testing import check_reader
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "drive_0708"

@@ -135,7 +135,7 @@ def test_drive_0708_forward_acceleration_shows_on_body_x(drive: tuple) -> None:
 
 
 def test_same_convention_as_the_attitude_module_and_the_pipeline() -> None:
-    from fusionkit.attitude import dcm_from_euler
+    from fusionkit.nav.attitude import dcm_from_euler
 
     rpy = np.array([12.0, -34.0, 156.0])
     assert np.allclose(rotation_rpy(rpy), dcm_from_euler(np.deg2rad(rpy)), atol=1e-14)

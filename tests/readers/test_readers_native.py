@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from fusionkit_builtins.readers import NATIVE_COLUMNS, CsvParams, FusionkitCsvReader
 
-from fusionkit.csvio import write_csv
 from fusionkit.errors import InputError
+from fusionkit.io.csvio import write_csv
 from fusionkit.testing import check_plugin, check_reader
 
 RNG = np.random.default_rng(7)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from fusionkit_builtins.readers import NmeaParams, NmeaReader
 
-from fusionkit import timescale as ts
 from fusionkit.errors import InputError
+from fusionkit.io import timescale as ts
 from fusionkit.testing import check_reader
 
 KNOT = 1852.0 / 3600.0

@@ -15,8 +15,8 @@ from fusionkit_builtins.readers import (
     read_time_tags,
 )
 
-from fusionkit import timescale as ts
 from fusionkit.errors import InputError
+from fusionkit.io import timescale as ts
 from fusionkit.testing import check_reader
 
 HERE = Path(__file__).resolve().parent

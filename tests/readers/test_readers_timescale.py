@@ -1,4 +1,4 @@
-"""fusionkit.timescale: GPST calendar, week/seconds, UTC leap seconds."""
+"""fusionkit.io.timescale: GPST calendar, week/seconds, UTC leap seconds."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from fusionkit import timescale as ts
+from fusionkit.io import timescale as ts
 
 
 def test_gps_epoch_is_week_zero() -> None:

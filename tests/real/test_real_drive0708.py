@@ -16,10 +16,11 @@ import numpy as np
 import pytest
 from fusionkit_builtins.readers import RtklibPosParams, RtklibPosReader
 
-from fusionkit import earth
-from fusionkit.config import load_config
-from fusionkit.pipeline import _concat, assemble, load_inputs, run_config
-from fusionkit.protocols import DRIVE_0708_15S, DRIVE_0708_30S, resolve_outages
+from fusionkit.config.loader import load_config
+from fusionkit.engine.pipeline import assemble, load_inputs, run_config
+from fusionkit.eval.protocols import DRIVE_0708_15S, DRIVE_0708_30S, resolve_outages
+from fusionkit.nav import earth
+from fusionkit.plugin import StreamData
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs" / "real"
@@ -46,7 +47,7 @@ def _load_streams(config: Path) -> tuple:
     loaded = load_config(config)
     asm = assemble(loaded.model, loaded.registry, loaded.doc.base_dir)
     inputs = load_inputs(asm)
-    return _concat(list(inputs.imu_blocks)), inputs.streams["gps"]
+    return StreamData.concat(list(inputs.imu_blocks)), inputs.streams["gps"]
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from fk_sim_helpers import SCENARIOS, make_scenario  # noqa: F401 - re-exported for fixtures
 
-from fusionkit.trajectory import Scenario, load_scenario
+from fusionkit.sim.trajectory import Scenario, load_scenario
 
 
 @pytest.fixture(scope="session")

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from fusionkit.allan import allan_deviation, analyse_imu, read_off
-from fusionkit.cli import main
+from fusionkit.cli.main import main
 from fusionkit.errors import InputError
+from fusionkit.eval.allan import allan_deviation, analyse_imu, read_off
 
 TAU0 = 0.01
 
@@ -101,7 +101,7 @@ def test_allan_rejects_wrong_headers_and_irregular_time(tmp_path, capsys):
     p = tmp_path / "x.csv"
     p.write_text("t,a,b\n0.01,1,2\n")
     with pytest.raises(InputError, match=r"x\.csv:1: header 't,a,b', expected t,gx_radps"):
-        from fusionkit.allan import load_imu
+        from fusionkit.eval.allan import load_imu
 
         load_imu(p)
     t = np.concatenate([np.arange(1, 50) * 0.01, 0.6 + np.arange(1, 50) * 0.01])

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from fk_sim_helpers import make_scenario
 
-from fusionkit import earth
-from fusionkit.allan import analyse_imu
-from fusionkit.sensors import GpsSpec, ImuSpec, SensorsSpec
-from fusionkit.simulate import GpsSimulator, ImuCorruptor, simulate_drive, streams_for
+from fusionkit.eval.allan import analyse_imu
+from fusionkit.nav import earth
+from fusionkit.nav.sensors import GpsSpec, ImuSpec, SensorsSpec
+from fusionkit.sim.simulate import GpsSimulator, ImuCorruptor, simulate_drive, streams_for
 
 DEG = math.pi / 180.0
 

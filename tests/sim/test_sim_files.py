@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from fusionkit.cli import main
-from fusionkit.simulate import FILE_NAMES, HEADERS, simulate_drive, write_drive, write_streaming
+from fusionkit.cli.main import main
+from fusionkit.sim.simulate import FILE_NAMES, HEADERS, simulate_drive, write_drive, write_streaming
 
 NAMES = list(FILE_NAMES.values())
 

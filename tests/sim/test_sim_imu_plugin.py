@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fusionkit.nav.sensors import SensorsSpec
 from fusionkit.plugin import BuildContext, ImuModel, Params
-from fusionkit.sensors import SensorsSpec
 
 mod = pytest.importorskip("fusionkit_builtins.imu_models")
 

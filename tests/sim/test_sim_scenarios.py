@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from fk_sim_helpers import SCENARIOS
 
-from fusionkit.cli import main
+from fusionkit.cli.main import main
 from fusionkit.errors import InputError
-from fusionkit.trajectory import load_scenario, trajectory_for
+from fusionkit.sim.trajectory import load_scenario, trajectory_for
 
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.stem)
@@ -115,7 +115,7 @@ def test_pitch_out_of_range_and_rates_that_do_not_divide(tmp_path):
         InputError, match=r"scen\.yaml:3: segments\[0\]\.pitch_rate_dps: pitch reaches 59\.0 deg"
     ):
         load_scenario(p)
-    from fusionkit.simulate import simulate_drive
+    from fusionkit.sim.simulate import simulate_drive
 
     p = _write(tmp_path, BASE % ("4", "0", "paper"))
     with pytest.raises(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from fusionkit.sensors import PRESETS, ImuSpec, MagnetometerSpec, SensorsSpec, vec3
+from fusionkit.nav.sensors import PRESETS, ImuSpec, MagnetometerSpec, SensorsSpec, vec3
 
 DEG = math.pi / 180.0
 

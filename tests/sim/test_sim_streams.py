@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from fk_sim_helpers import make_scenario
 
-from fusionkit import earth
-from fusionkit.sensors import SensorsSpec
-from fusionkit.simulate import simulate_drive
+from fusionkit.nav import earth
+from fusionkit.nav.sensors import SensorsSpec
+from fusionkit.sim.simulate import simulate_drive
 
 MOVING = [
     {"duration_s": 5},
@@ -58,7 +58,7 @@ def test_lever_arm_moves_the_antenna():
     res = simulate_drive(sc, SensorsSpec(), 0)
     err = _pos_err(res, res.gps.columns, res.gps.t)
     r = _ref_at(res, res.gps.t)
-    from fusionkit.attitude import dcm_from_euler
+    from fusionkit.nav.attitude import dcm_from_euler
 
     np.testing.assert_allclose(
         err, dcm_from_euler(r["rpy_rad"]) @ np.array([1.0, 0.0, -1.5]), atol=1e-6
@@ -123,7 +123,7 @@ def test_odometer_scale_slip_quantisation_and_standstill():
     o = res.odometer
     assert o.t[0] == pytest.approx(0.1) and np.allclose(np.diff(o.t), 0.1)
     # true mean speed over (t - 0.1, t]: distance between truth rows / 0.1 s
-    from fusionkit.trajectory import trajectory_for
+    from fusionkit.sim.trajectory import trajectory_for
 
     _, blk = trajectory_for(sc)
     d = np.add.reduceat(blk.dist_m, np.arange(0, blk.n, 10)) / 0.1

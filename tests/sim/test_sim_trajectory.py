@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from fk_sim_helpers import make_scenario
 
-from fusionkit import earth, strapdown
-from fusionkit.attitude import dcm_from_euler
-from fusionkit.trajectory import Trajectory, trajectory_for
+from fusionkit.nav import earth, strapdown
+from fusionkit.nav.attitude import dcm_from_euler
+from fusionkit.sim.trajectory import Trajectory, trajectory_for
 
 
 def _ins_errors(blk, cfg=None):

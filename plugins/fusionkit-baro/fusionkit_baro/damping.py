@@ -3,7 +3,7 @@
 The paper schedules ``(k1, k2)`` by regime and manoeuvre (Table III); this law
 keeps one pair throughout, the baseline any adaptive law must beat. With the
 stable sign choice each horizontal channel of the damped error model is
-``s^2 + k1 s + g (1/R + k2)`` (``fusionkit.errormodel``).
+``s^2 + k1 s + g (1/R + k2)`` (``fusionkit.nav.errormodel``).
 
 The navigator applies the control once per filter epoch (at most 1 s apart at
 the GPS rate), a forward-Euler step of ``dV' = -k1 dV``: the factor per step is

@@ -1,4 +1,4 @@
-"""Benchmarks of the hot kernels (wired into ``fusionkit bench`` by :mod:`fusionkit.benchcli`)."""
+"""Benchmarks of the hot kernels (wired into ``fusionkit bench`` by :mod:`fusionkit.cli.bench`)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ __all__ = ["bench_mechanization"]
 def bench_mechanization(
     n_samples: int = 2_000_000, block: int = 100, repeat: int = 3
 ) -> dict[str, Any]:
-    """Time :func:`fusionkit.strapdown.propagate` on a synthetic 100 Hz drive.
+    """Time :func:`fusionkit.nav.strapdown.propagate` on a synthetic 100 Hz drive.
 
     Two figures, best of ``repeat`` runs each, compilation excluded (a warm-up call
     compiles or loads the cached kernel first):
@@ -45,8 +45,8 @@ def bench_mechanization(
         ``compile_s`` (first call, including compilation or cache load) and
         ``peak_rss_mb`` (``getrusage`` maximum resident set of this process).
     """
-    from fusionkit import earth, strapdown
     from fusionkit._jit import path_name
+    from fusionkit.nav import earth, strapdown
 
     path = path_name()
     if path == "numpy":

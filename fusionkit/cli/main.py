@@ -84,7 +84,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from fusionkit.config import load_config
+    from fusionkit.config.loader import load_config
 
     status = 0
     for path in args.config:
@@ -99,7 +99,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from fusionkit.config import config_model
+    from fusionkit.config.loader import config_model
     from fusionkit.manager import get_registry
     from fusionkit.plugin import SLOTS
 
@@ -121,12 +121,12 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fusionkit.pipeline import run_config
+    from fusionkit.engine.pipeline import run_config
 
     report = run_config(
         Path(args.config), args.overrides, Path(args.out), disable=_disabled(args), argv=list(sys.argv)
     )
-    from fusionkit.pipeline import summary_lines
+    from fusionkit.engine.pipeline import summary_lines
 
     for line in summary_lines(report):
         print(line)
@@ -134,19 +134,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from fusionkit.simulate import cmd_simulate as run
+    from fusionkit.sim.simulate import cmd_simulate as run
 
     return int(run(Path(args.scenario), Path(args.out), args.seed, args.overrides))
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from fusionkit.benchcli import cmd_bench as run
+    from fusionkit.cli.bench import cmd_bench as run
 
     return int(run(args))
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
-    from fusionkit.ablate import cmd_ablate as run
+    from fusionkit.study.ablate import cmd_ablate as run
 
     return int(
         run(Path(args.file), Path(args.out), args.backend, args.scheduler, args.workers, args.overrides)
@@ -154,19 +154,19 @@ def cmd_ablate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from fusionkit.report import cmd_report as run
+    from fusionkit.study.report import cmd_report as run
 
     return int(run(Path(args.run_dir)))
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from fusionkit.report import cmd_compare as run
+    from fusionkit.study.report import cmd_compare as run
 
     return int(run(Path(args.run_a), Path(args.run_b), Path(args.out) if args.out else None))
 
 
 def cmd_allan(args: argparse.Namespace) -> int:
-    from fusionkit.allan import cmd_allan as run
+    from fusionkit.eval.allan import cmd_allan as run
 
     return int(run(Path(args.file), args.json, Path(args.plot) if args.plot else None))
 

@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from fusionkit.csvio import TRAJECTORY_COLUMNS
 from fusionkit.errors import InputError
+from fusionkit.io.csvio import TRAJECTORY_COLUMNS
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
@@ -182,8 +182,8 @@ class RunData:
         self._inputs_native()
 
     def _inputs_via_pipeline(self) -> None:
-        from fusionkit.config import load_config_data
-        from fusionkit.pipeline import assemble, load_inputs
+        from fusionkit.config.loader import load_config_data
+        from fusionkit.engine.pipeline import assemble, load_inputs
 
         loaded = load_config_data(self.resolved, self.dir, source=str(self.dir / "resolved.yaml"))
         asm = assemble(loaded.model, loaded.registry, self.dir)
@@ -247,7 +247,7 @@ class RunData:
         return float(t["lat_rad"][i]), float(t["lon_rad"][i]), float(t["h_m"][i])
 
     def ne(self, d: Mapping[str, np.ndarray], origin: tuple[float, float, float]) -> np.ndarray:
-        from fusionkit.earth import lla_to_ned
+        from fusionkit.nav.earth import lla_to_ned
 
         return lla_to_ned(d["lat_rad"], d["lon_rad"], d["h_m"], *origin)
 
@@ -475,7 +475,7 @@ def _sigmas_at(
     st = run.states
     if st is None:
         return {}
-    from fusionkit.earth import radii
+    from fusionkit.nav.earth import radii
 
     out = {}
     r_m, r_p = radii(lat)
@@ -500,7 +500,7 @@ def plot_errors(run: RunData, path: Path) -> Path | None:
     ref = run.reference()
     if ref is None:
         return None
-    from fusionkit.metrics import errors_at_reference
+    from fusionkit.eval.metrics import errors_at_reference
 
     err = errors_at_reference(run.traj, ref)
     t = err["t"]
@@ -811,7 +811,7 @@ def plot_compare(a: RunData, b: RunData, out: Path) -> list[str]:
     _save(fig, out / "velocity.png")
     made.append("velocity")
 
-    from fusionkit.metrics import errors_at_reference
+    from fusionkit.eval.metrics import errors_at_reference
 
     refs = [(run, run.reference()) for run in (a, b)]
     if any(r is not None for _, r in refs):
@@ -913,10 +913,10 @@ def cmd_compare(a: Path, b: Path, out: Path | None = None) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m fusionkit.report RUN_DIR``, or ``RUN_A RUN_B [--out DIR]`` to compare."""
+    """``python -m fusionkit.study.report RUN_DIR``, or ``RUN_A RUN_B [--out DIR]`` to compare."""
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m fusionkit.report")
+    p = argparse.ArgumentParser(prog="python -m fusionkit.study.report")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)

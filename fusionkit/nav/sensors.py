@@ -19,7 +19,7 @@ How the paper's tables were read is written down in ``docs/sensors.md``.
 
 Examples
 --------
->>> from fusionkit.sensors import SensorsSpec
+>>> from fusionkit.nav.sensors import SensorsSpec
 >>> s = SensorsSpec.model_validate({"preset": "yardstick", "imu": {"acc_bias_mg": 1.0}})
 >>> s.imu.gyro_bias_deg_per_h, s.imu.acc_bias_mg
 (20.0, 1.0)

@@ -11,7 +11,7 @@ Every error term of every sensor draws from its own generator,
 ``Generator(PCG64(SeedSequence(seed, spawn_key=(sensor, term))))``, so changing one
 sensor's (or one term's) figures never changes another's noise, and the numbers do
 not depend on how the drive is split into blocks. The trajectory does not depend
-on the seed at all (:func:`fusionkit.trajectory.trajectory_for` caches it).
+on the seed at all (:func:`fusionkit.sim.trajectory.trajectory_for` caches it).
 
 Sensor models (see docs/sensors.md)
 -----------------------------------
@@ -38,12 +38,12 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from fusionkit import __version__, earth
-from fusionkit.attitude import dcm_from_euler
-from fusionkit.csvio import NATIVE_COLUMNS
+from fusionkit import __version__
 from fusionkit.errors import InputError
-from fusionkit.plugin import StreamData
-from fusionkit.sensors import (
+from fusionkit.io.csvio import NATIVE_COLUMNS
+from fusionkit.nav import earth
+from fusionkit.nav.attitude import dcm_from_euler
+from fusionkit.nav.sensors import (
     _DEG,
     _MG,
     GpsSpec,
@@ -53,7 +53,8 @@ from fusionkit.sensors import (
     SensorsSpec,
     vec3,
 )
-from fusionkit.trajectory import (
+from fusionkit.plugin import StreamData
+from fusionkit.sim.trajectory import (
     Scenario,
     TrajBlock,
     load_scenario,
@@ -107,7 +108,7 @@ FILE_NAMES = {
     "magnetometer": "mag.csv",
     "reference": "truth.csv",
 }
-#: Header lines of the native files (CONTRACTS.md; the columns are defined in fusionkit.csvio).
+#: Header lines of the native files (CONTRACTS.md; the columns are defined in fusionkit.io.csvio).
 HEADERS = {stream: ",".join(required) for stream, (required, _) in NATIVE_COLUMNS.items()}
 HEADERS["gps_std"] = ",".join(NATIVE_COLUMNS["gps"][0] + NATIVE_COLUMNS["gps"][1])
 _FMT = {
@@ -575,7 +576,7 @@ class SimResult:
 
     def initial_nav(self) -> np.ndarray:
         """True navigation state (10,) at t = 0."""
-        from fusionkit.attitude import quat_from_euler
+        from fusionkit.nav.attitude import quat_from_euler
 
         ref = self.reference.columns
         return np.concatenate(

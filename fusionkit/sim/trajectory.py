@@ -39,10 +39,10 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from fusionkit import earth
-from fusionkit.attitude import dcm_from_euler, wrap_angle
 from fusionkit.errors import InputError
-from fusionkit.sensors import G0, SensorsSpec, Vec3, vec3
+from fusionkit.nav import earth
+from fusionkit.nav.attitude import dcm_from_euler, wrap_angle
+from fusionkit.nav.sensors import G0, SensorsSpec, Vec3, vec3
 
 __all__ = [
     "Start",
@@ -443,7 +443,7 @@ def check_scenario(sc: Scenario) -> list[tuple[tuple[Any, ...], str]]:
 def _raise_problems(problems: list[tuple[tuple[Any, ...], str]], where: Any, source: str) -> None:
     if not problems:
         return
-    from fusionkit.yamlio import format_path
+    from fusionkit.config.yamlio import format_path
 
     lines = []
     for loc, msg in problems:
@@ -460,7 +460,7 @@ def load_scenario(path: Path | str, overrides: list[str] | None = None) -> Scena
     InputError
         ``FILE:LINE: dotted.path: what was expected, what was found`` for any problem.
     """
-    from fusionkit.yamlio import apply_overrides, load_document, validate
+    from fusionkit.config.yamlio import apply_overrides, load_document, validate
 
     doc = apply_overrides(load_document(path), overrides or [])
     sc = validate(Scenario, doc)
@@ -515,7 +515,7 @@ class TrajBlock:
 
     def nav(self, i: int = 0) -> np.ndarray:
         """The navigation state (10,) of truth row ``i`` (for initialising a strapdown)."""
-        from fusionkit.attitude import quat_from_dcm
+        from fusionkit.nav.attitude import quat_from_dcm
 
         q = quat_from_dcm(dcm_from_euler(self.rpy[i]))
         return np.concatenate([[self.lat[i], self.lon[i], self.h[i]], self.vel_n[i], q])

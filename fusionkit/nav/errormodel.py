@@ -41,8 +41,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from fusionkit import attitude, earth
 from fusionkit._jit import kalman as _k
+from fusionkit.nav import attitude, earth
 from fusionkit.plugin import ErrorModel, ImuNoise
 
 __all__ = [
@@ -111,7 +111,7 @@ def _vec3(v: Any, name: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------
-# The continuous model (numpy reference: blocks, Earth terms from fusionkit.earth)
+# The continuous model (numpy reference: blocks, Earth terms from fusionkit.nav.earth)
 # --------------------------------------------------------------------------------------
 
 
@@ -529,7 +529,7 @@ def nav_rates(
 
     ``[lat, lon, h]' = [Vn/(R_M+h), Ve/((R_P+h) cos lat), -Vd]``,
     ``V' = C f_b - (2 w_ie + w_en) x V + g e_D``,
-    ``C' = C [w_ib x] - [w_in x] C``, with ``fusionkit.earth``'s radii, gravity and rates.
+    ``C' = C [w_ib x] - [w_in x] C``, with ``fusionkit.nav.earth``'s radii, gravity and rates.
 
     Returns
     -------

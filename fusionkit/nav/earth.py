@@ -24,7 +24,7 @@ Positions
 Examples
 --------
 >>> import numpy as np
->>> from fusionkit import earth
+>>> from fusionkit.nav import earth
 >>> round(float(earth.gravity(0.0, 0.0)), 10)
 9.7803253359
 >>> xyz = earth.lla_to_ecef(np.radians(45.0), np.radians(20.0), 100.0)
@@ -63,28 +63,19 @@ __all__ = [
     "radii",
 ]
 
-#: WGS-84 semi-major axis [m].
-A_WGS84: float = 6378137.0
-#: WGS-84 flattening [-].
-F_WGS84: float = 1.0 / 298.257223563
-#: WGS-84 semi-minor axis [m].
-B_WGS84: float = A_WGS84 * (1.0 - F_WGS84)
-#: WGS-84 first eccentricity squared, ``f (2 - f)`` [-] (eq. 5's ``e^2`` = 0.00669438).
-E2_WGS84: float = F_WGS84 * (2.0 - F_WGS84)
-#: WGS-84 second eccentricity squared, ``e^2 / (1 - e^2)`` [-].
-EP2_WGS84: float = E2_WGS84 / (1.0 - E2_WGS84)
-#: Earth rotation rate relative to inertial space [rad/s] (eq. 4's ``w_e``).
-OMEGA_IE: float = 7.292115e-5
-#: WGS-84 geocentric gravitational constant (with atmosphere) [m^3/s^2].
-GM_WGS84: float = 3.986004418e14
-#: WGS-84 normal gravity at the equator on the ellipsoid [m/s^2].
-G_EQUATOR: float = 9.7803253359
-#: WGS-84 normal gravity at the poles on the ellipsoid [m/s^2].
-G_POLE: float = 9.8321849378
-#: Somigliana constant ``k = b g_p / (a g_e) - 1`` [-].
-K_SOMIGLIANA: float = B_WGS84 * G_POLE / (A_WGS84 * G_EQUATOR) - 1.0
-#: ``m = w^2 a^2 b / GM`` of the WGS-84 height correction [-].
-M_WGS84: float = OMEGA_IE**2 * A_WGS84**2 * B_WGS84 / GM_WGS84
+from fusionkit.constants import (  # noqa: E402 - the one home of the WGS-84 figures
+    A_WGS84,
+    B_WGS84,
+    E2_WGS84,
+    EP2_WGS84,
+    F_WGS84,
+    G_EQUATOR,
+    G_POLE,
+    GM_WGS84,
+    K_SOMIGLIANA,
+    M_WGS84,
+    OMEGA_IE,
+)
 
 
 def _f(x: Any) -> np.ndarray:

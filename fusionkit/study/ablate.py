@@ -51,6 +51,7 @@ from typing import IO, Any
 
 from fusionkit import __version__
 from fusionkit.errors import InputError
+from fusionkit.io.jsonio import jsonable
 
 __all__ = [
     "AblationError",
@@ -72,7 +73,7 @@ __all__ = [
 
 Runner = Callable[..., Mapping[str, Any]]
 #: A runner: a callable ``(data, base_dir, out_dir=None) -> report``, a ``"module:function"``
-#: string, or ``None`` for :func:`fusionkit.pipeline.run_data`.
+#: string, or ``None`` for :func:`fusionkit.engine.pipeline.run_data`.
 RunnerSpec = Runner | str | None
 
 #: Keys of an ablation file.
@@ -270,7 +271,7 @@ def load_ablation(path: Path | str, overrides: Iterable[str] = ()) -> Ablation:
     InputError
         ``FILE:LINE: dotted.path: what is wrong``.
     """
-    from fusionkit.yamlio import apply_overrides, load_document
+    from fusionkit.config.yamlio import apply_overrides, load_document
 
     path = Path(path)
     doc = load_document(path)
@@ -532,7 +533,7 @@ def plan_runs(
     simulates its inputs).
     """
     if resolver is None:
-        from fusionkit.config import resolve as resolver_default
+        from fusionkit.config.loader import resolve as resolver_default
 
         resolver = resolver_default
     cli = [o for o in overrides if not o.startswith("ablation.")]
@@ -560,7 +561,7 @@ def plan_runs(
 
 def _get_runner(spec: RunnerSpec) -> Runner:
     if spec is None:
-        from fusionkit.pipeline import run_data
+        from fusionkit.engine.pipeline import run_data
 
         return run_data
     if isinstance(spec, str):
@@ -570,26 +571,6 @@ def _get_runner(spec: RunnerSpec) -> Runner:
         fn: Runner = getattr(importlib.import_module(mod), name)
         return fn
     return spec
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON data: numpy scalars/arrays to Python, NaN/inf to None, tuples to lists."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, int):
-        return int(obj)
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    tolist = getattr(obj, "tolist", None)
-    if callable(tolist):
-        return _jsonable(tolist())
-    if isinstance(obj, Path):
-        return str(obj)
-    return str(obj)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -604,7 +585,7 @@ def _execute(runner_spec: RunnerSpec, data: dict[str, Any], base_dir: str) -> di
     try:
         runner = _get_runner(runner_spec)
         report = runner(data, Path(base_dir), None)
-        out = {"status": "ok", "report": _jsonable(report)}
+        out = {"status": "ok", "report": jsonable(report)}
     except Exception as exc:  # noqa: BLE001 - a failing run is recorded, it does not stop the others
         out = {"status": "error", "error": _one_line(exc)}
     out["elapsed_s"] = time.perf_counter() - t
@@ -617,7 +598,7 @@ def _warm(runner_spec: RunnerSpec) -> None:
     try:
         _get_runner(runner_spec)
         if runner_spec is None:
-            import fusionkit.pipeline as pipeline
+            import fusionkit.engine.pipeline as pipeline
 
             warm = getattr(pipeline, "warmup", None)
             if callable(warm):
@@ -954,7 +935,7 @@ def execute_runs(
         Worker processes; default all cores.
     runner : callable or "module:function", optional
         The run function ``(data, base_dir, out_dir=None) -> report``;
-        default :func:`fusionkit.pipeline.run_data`. Must be picklable (module level).
+        default :func:`fusionkit.engine.pipeline.run_data`. Must be picklable (module level).
     progress : text stream, optional
         Where the progress line goes (``None``: silent).
     retry_failed : bool
@@ -1376,9 +1357,9 @@ def cmd_ablate(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m fusionkit.ablate``: the same as ``fusionkit ablate`` plus test/expert options."""
+    """``python -m fusionkit.study.ablate``: the same as ``fusionkit ablate`` plus test/expert options."""
     p = argparse.ArgumentParser(
-        prog="python -m fusionkit.ablate", description=__doc__.splitlines()[0]
+        prog="python -m fusionkit.study.ablate", description=__doc__.splitlines()[0]
     )
     p.add_argument("file")
     p.add_argument("--out", required=True)
@@ -1387,7 +1368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[])
     p.add_argument(
-        "--runner", default=None, help="module:function used instead of fusionkit.pipeline.run_data"
+        "--runner", default=None, help="module:function used instead of fusionkit.engine.pipeline.run_data"
     )
     p.add_argument(
         "--retry-failed", action="store_true", help="run again the runs cached as failed"

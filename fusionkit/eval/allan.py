@@ -17,7 +17,7 @@ Read-offs (IEEE Std 952 / 1293 conventions):
 * a first-order Gauss-Markov drift with the same minimum (the ``gyro_gm_*`` fields):
   its Allan deviation peaks at ``0.618 A`` near ``tau = 1.89 T``.
 
-Results are given in the units of the :class:`fusionkit.sensors.ImuSpec` fields, so
+Results are given in the units of the :class:`fusionkit.nav.sensors.ImuSpec` fields, so
 ``fusionkit allan imu.csv --json`` prints a ``spec`` block to paste under ``sensors.imu``.
 """
 
@@ -168,7 +168,7 @@ def read_off(
 
 def load_imu(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read a native ``imu.csv`` (header line): ``(t (N,), gyro (N, 3), acc (N, 3))``."""
-    from fusionkit.csvio import read_header, read_numeric_csv
+    from fusionkit.io.csvio import read_header, read_numeric_csv
 
     header = read_header(path, expected="the imu.csv header t,gx_radps,...")
     want = ["t", "gx_radps", "gy_radps", "gz_radps", "ax_mps2", "ay_mps2", "az_mps2"]
@@ -195,7 +195,7 @@ def analyse_imu(
 
     Returns a JSON-able dict: ``rate_hz``, ``duration_s``, per sensor and axis the curve
     (``tau_s``, ``adev``: rad/s or m/s^2) and the read-offs, and ``spec``: the
-    :class:`~fusionkit.sensors.ImuSpec` fields (lists per axis; ``null`` = not seen).
+    :class:`~fusionkit.nav.sensors.ImuSpec` fields (lists per axis; ``null`` = not seen).
     """
     dt = np.diff(t)
     tau0 = float(np.median(dt))

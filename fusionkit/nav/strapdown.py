@@ -44,7 +44,7 @@ bit for bit. See ``docs/strapdown.md``.
 Examples
 --------
 >>> import numpy as np
->>> from fusionkit import earth, strapdown
+>>> from fusionkit.nav import earth, strapdown
 >>> lat = np.radians(45.0)
 >>> nav = np.array([lat, 0.3, 100.0, 0, 0, 0, 1.0, 0, 0, 0])
 >>> n = 100

@@ -15,7 +15,7 @@ formatting; with ``FUSIONKIT_JIT=0`` the same kernel runs as plain Python.
 Examples
 --------
 >>> import numpy as np
->>> from fusionkit.textout import format_fixed
+>>> from fusionkit.io.textout import format_fixed
 >>> table = np.array([[0.125, -0.0001, 2.5], [1e6 / 3, np.nan, -np.inf]])
 >>> print(format_fixed(table, [2, 3, 0], np.array([1, 0]), ["NAV", "PRED"]).decode(), end="")
 0.12,-0.000,2,PRED

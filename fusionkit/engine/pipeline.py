@@ -29,9 +29,11 @@ import numpy as np
 from fusionkit import __version__
 from fusionkit._jit import kalman as _kk
 from fusionkit._jit import navigator as _nk
-from fusionkit.csvio import TRAJECTORY_COLUMNS
 from fusionkit.errors import InputError
-from fusionkit.kalman import chi2_threshold
+from fusionkit.io.csvio import TRAJECTORY_COLUMNS
+from fusionkit.io.jsonio import jsonable
+from fusionkit.io.textout import format_fixed
+from fusionkit.nav.kalman import chi2_threshold
 from fusionkit.plugin import (
     AidingSource,
     Alignment,
@@ -43,7 +45,6 @@ from fusionkit.plugin import (
     Mechanization,
     StreamData,
 )
-from fusionkit.textout import format_fixed
 
 __all__ = [
     "MODES",
@@ -136,7 +137,7 @@ class Inputs:
 def _mounting_rotation(rpy_deg: Any) -> np.ndarray | None:
     if not rpy_deg:
         return None
-    from fusionkit.attitude import dcm_from_euler
+    from fusionkit.nav.attitude import dcm_from_euler
 
     seq = rpy_deg if isinstance(rpy_deg[0], (list, tuple)) else [rpy_deg]
     R = np.eye(3)
@@ -178,7 +179,7 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
     """Read every configured stream (or simulate them in memory)."""
     cfg = asm.config
     if cfg.inputs.simulate is not None:
-        from fusionkit.simulate import simulate_from_config
+        from fusionkit.sim.simulate import simulate_from_config
 
         simcfg = cfg.inputs.simulate
         seed = simcfg.seed if simcfg.seed is not None else cfg.seed
@@ -239,7 +240,7 @@ def _thinned(blocks: Iterable[StreamData], rate_hz: float) -> StreamData:
         parts.append(block.select(keep))
     if not parts:
         raise InputError("inputs.reference: no samples")
-    return _concat(parts)
+    return StreamData.concat(parts)
 
 
 def _blocks(data: StreamData, rows: int) -> Iterator[StreamData]:
@@ -298,7 +299,7 @@ class _Output:
         return first_in_bin(t, rate, last)
 
     def write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
-        from fusionkit.attitude import euler_from_quat
+        from fusionkit.nav.attitude import euler_from_quat
 
         if len(t) == 0:
             return
@@ -329,7 +330,7 @@ class _Output:
             self.fh = None
 
     def trajectory(self) -> dict[str, np.ndarray]:
-        from fusionkit.attitude import euler_from_quat
+        from fusionkit.nav.attitude import euler_from_quat
 
         rows = np.concatenate(self.keep) if self.keep else np.zeros((0, 11))
         modes = np.concatenate(self.keep_mode) if self.keep_mode else np.zeros(0, np.int8)
@@ -414,7 +415,7 @@ class Navigator:
         self._iv_ne = [self.model.index("dVn"), self.model.index("dVe")]
         self._iphi = [self.model.index(n) for n in ("phiN", "phiE", "phiD")]
         self._bias: tuple[np.ndarray, np.ndarray] | None = None
-        from fusionkit.errormodel import Stancic15
+        from fusionkit.nav.errormodel import Stancic15
 
         # the core's error models share one compiled correction; others go through their method
         self._fast_correct = (
@@ -424,7 +425,7 @@ class Navigator:
         self._body_sensor_slices: tuple[slice, slice] | None = None
         self._system = self.model.system
         if self._fast_correct and getattr(self.model, "body_frame", False):
-            from fusionkit.errormodel import IDX_ACC, IDX_GYRO
+            from fusionkit.nav.errormodel import IDX_ACC, IDX_GYRO
 
             if (
                 type(self.model).sensor_errors is Stancic15.sensor_errors
@@ -520,7 +521,7 @@ class Navigator:
         first = self._compensate(first)
         # one time scale across streams: an aiding stream that misses the IMU's span is a config or
         # file error (GPS time vs UTC vs a receiver counter), not something to navigate through
-        from fusionkit.timescale import check_overlap
+        from fusionkit.io.timescale import check_overlap
 
         spans = {"imu": (float(first.t[0]), math.inf)}
         names = {"imu": first.source or "inputs.imu"}
@@ -537,7 +538,7 @@ class Navigator:
             if nxt is None:
                 break
             head.append(self._compensate(nxt))
-        imu0 = _concat(head)
+        imu0 = StreamData.concat(head)
         in_coarse = imu0.t <= t_coarse
         if in_coarse.sum() < 2:
             raise InputError(f"{imu0.source or 'inputs.imu'}: alignment: COARSE window has no IMU samples")
@@ -869,7 +870,7 @@ class Navigator:
             return False
         # recovery: a real jump would lock the filter out forever. Widen the navigation-state
         # covariance (correlations kept) until the innovation is typical, then accept it.
-        from fusionkit.kalman import inflate_to_fit
+        from fusionkit.nav.kalman import inflate_to_fit
 
         nu = z - H @ self.x
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self._nav_idx)
@@ -926,7 +927,7 @@ class Navigator:
                 self._reset_to_fix(src, k)
                 self.nav[3:6] = vel[k]
             return
-        from fusionkit.attitude import euler_from_quat, quat_from_euler
+        from fusionkit.nav.attitude import euler_from_quat, quat_from_euler
 
         rpy = euler_from_quat(self.nav[6:10])
         rpy[2] = math.atan2(vel[k][1], vel[k][0])
@@ -951,7 +952,7 @@ class Navigator:
 
     def _reset_to_fix(self, src: Any, k: int) -> None:
         """INS position := fix ``k`` moved from the antenna to the IMU; its P block := the fix's R."""
-        from fusionkit import earth
+        from fusionkit.nav import earth
 
         lat, lon, h = float(src.lat[k]), float(src.lon[k]), float(src.h[k])
         lever_n = _nk.dcm_from_quat1(self.nav[6:10]) @ src.lever_b
@@ -1047,7 +1048,7 @@ class Navigator:
 
     def _apply_control(self, u: np.ndarray, dt: float) -> None:
         """Apply ``L u dt`` to the INS: velocity rates u^v and platform tilt rates u^phi (eq. 10)."""
-        from fusionkit.attitude import quat_from_rotvec, quat_multiply
+        from fusionkit.nav.attitude import quat_from_rotvec, quat_multiply
 
         self.nav[3] += u[0] * dt
         self.nav[4] += u[1] * dt
@@ -1117,13 +1118,6 @@ class _GainStats:
         }
 
 
-def _concat(blocks: list[StreamData]) -> StreamData:
-    if len(blocks) == 1:
-        return blocks[0]
-    cols = {k: np.concatenate([b.columns[k] for b in blocks]) for k in blocks[0].columns}
-    return StreamData(blocks[0].stream, np.concatenate([b.t for b in blocks]), cols, blocks[0].source)
-
-
 def _chain(first: list[StreamData], rest: Iterator[StreamData]) -> Iterator[StreamData]:
     yield from first
     yield from rest
@@ -1133,7 +1127,7 @@ def _chain(first: list[StreamData], rest: Iterator[StreamData]) -> Iterator[Stre
 def _outage_windows(cfg: Any, inputs: Inputs) -> list[tuple[float, float]]:
     windows = [(float(a), float(b)) for a, b in cfg.outages]
     if cfg.outage_protocol:
-        from fusionkit.protocols import resolve_outages
+        from fusionkit.eval.protocols import resolve_outages
 
         gps = inputs.streams.get("gps")
         ref = inputs.streams.get("reference")
@@ -1173,7 +1167,7 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     cfg = loaded.model
     if cfg.inputs.simulate is not None and not cfg.sensors.model_fields_set:
         # one home of sensor figures: a config without its own takes the scenario's, for truth and filter
-        from fusionkit.trajectory import load_scenario
+        from fusionkit.sim.trajectory import load_scenario
 
         scenario = load_scenario(cfg.inputs.simulate.scenario, list(cfg.inputs.simulate.set))
         cfg = cfg.model_copy(update={"sensors": scenario.sensors})
@@ -1197,7 +1191,7 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     report["simulation_events"] = len(inputs.events)
     ref = _reference_dict(inputs.streams.get("reference"), inputs.streams.get("gps"), windows)
     if ref is not None:
-        from fusionkit.metrics import evaluate
+        from fusionkit.eval.metrics import evaluate
 
         report["metrics"] = evaluate(out.trajectory(), ref, windows)
     report["runtime_s"] = round(time.perf_counter() - t0, 3)
@@ -1218,7 +1212,7 @@ def _write_outputs(
 
     resolved = yaml.safe_dump(loaded.data, sort_keys=False)
     (out_dir / "resolved.yaml").write_text(resolved)
-    (out_dir / "report.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    (out_dir / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     nav._flush_states()
     if nav.cfg.output.events:
         with open(out_dir / "events.csv", "w") as fh:
@@ -1260,22 +1254,6 @@ def _write_outputs(
     (out_dir / "provenance.json").write_text(json.dumps(prov, indent=2) + "\n")
 
 
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def run_config(
     path: Path,
     overrides: Iterable[str] = (),
@@ -1284,7 +1262,7 @@ def run_config(
     argv: list[str] | None = None,
 ) -> dict[str, Any]:
     """Load, validate and run a config file (the ``fusionkit run`` command)."""
-    from fusionkit.config import load_config
+    from fusionkit.config.loader import load_config
 
     loaded = load_config(path, overrides, disable)
     return run_loaded(loaded, out_dir, argv)
@@ -1294,7 +1272,7 @@ def run_data(
     data: dict[str, Any], base_dir: Path, out_dir: Path | None = None, disable: Iterable[str] = ()
 ) -> dict[str, Any]:
     """Run already-resolved config data (ablation workers); metrics-only when ``out_dir`` is None."""
-    from fusionkit.config import load_config_data
+    from fusionkit.config.loader import load_config_data
 
     return run_loaded(load_config_data(data, base_dir, disable), out_dir)
 

@@ -27,7 +27,7 @@ quaternion, rotation vector <-> quaternion, rotation vector <-> DCM.
 Examples
 --------
 >>> import numpy as np
->>> from fusionkit import attitude as att
+>>> from fusionkit.nav import attitude as att
 >>> q = att.quat_from_euler([0.0, 0.0, np.pi / 2])      # yaw 90 deg: body x points East
 >>> np.round(att.quat_rotate(q, [1.0, 0.0, 0.0]), 12)
 array([0., 1., 0.])

@@ -3,7 +3,7 @@
 One direction, one step per function:
 
 1. :func:`resolve` reads the file with line numbers, follows ``extends:`` and
-   applies ``--set`` overrides (:mod:`fusionkit.yamlio`).
+   applies ``--set`` overrides (:mod:`fusionkit.config.yamlio`).
 2. :func:`registry_for` loads the plugins, honouring ``plugins.disable`` and the
    command line's block-list.
 3. :func:`config_model` builds the config model from the registry: every slot is a
@@ -25,10 +25,10 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, field_validator, model_validator
 
+from fusionkit.config.yamlio import Document, apply_overrides, format_path, load_document, validate
 from fusionkit.errors import InputError
 from fusionkit.manager import Registry, get_registry
 from fusionkit.plugin import STREAMS
-from fusionkit.yamlio import Document, apply_overrides, format_path, load_document, validate
 
 __all__ = [
     "DEFAULT_FORMAT",
@@ -204,7 +204,7 @@ def _stream_union(registry: Registry, stream: str) -> Any:
 
 
 def _sensors_model() -> Any:
-    from fusionkit.sensors import SensorsSpec  # imported here: it pulls numpy in
+    from fusionkit.nav.sensors import SensorsSpec  # imported here: it pulls numpy in
 
     return SensorsSpec
 

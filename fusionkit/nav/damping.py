@@ -1,6 +1,6 @@
 """Damping of the INS error loop: gains (eqs. 7-8), Table III's numbers, stability.
 
-The control of eq. 10 with the stable signs (:func:`fusionkit.errormodel.control_gain`)
+The control of eq. 10 with the stable signs (:func:`fusionkit.nav.errormodel.control_gain`)
 turns each horizontal channel of eq. 9 into (Earth rate neglected)::
 
     s^2 + k1 s + g (1/R + k2) = 0

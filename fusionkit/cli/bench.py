@@ -1,6 +1,6 @@
 """``fusionkit bench``: speed and memory of the hot paths, measured the same way every time.
 
-- mechanization: :func:`fusionkit.bench.bench_mechanization` (one big call and
+- mechanization: :func:`fusionkit.study.bench.bench_mechanization` (one big call and
   navigator-like blocks of 100 samples), compile time excluded;
 - navigator: the whole navigator (alignment, EKF, damping, aiding) on a
   simulated drive of ``--duration-s`` seconds, metrics-only (no files), run in a
@@ -37,8 +37,8 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
     second of the navigation loop, by wall clock and by process CPU time (steadier on a
     shared machine).
     """
-    from fusionkit.config import load_config
-    from fusionkit.pipeline import Navigator, _outage_windows, _Output, assemble, load_inputs
+    from fusionkit.config.loader import load_config
+    from fusionkit.engine.pipeline import Navigator, _outage_windows, _Output, assemble, load_inputs
 
     root = Path(__file__).resolve().parent.parent
     cfg_path = root / "configs" / "bench.yaml"
@@ -87,9 +87,9 @@ def bench_readers(n_lines: int = 2_000_000) -> dict[str, Any]:
     import numpy as np
 
     try:
-        from fusionkit.csvio import iter_numeric_csv
+        from fusionkit.io.csvio import iter_numeric_csv
     except ImportError:
-        return {"what": "readers", "skipped": "fusionkit.csvio not available"}
+        return {"what": "readers", "skipped": "fusionkit.io.csvio not available"}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "imu.csv"
         rng = np.random.default_rng(0)
@@ -118,7 +118,7 @@ def bench_readers(n_lines: int = 2_000_000) -> dict[str, Any]:
 def cmd_bench(args: argparse.Namespace) -> int:
     results = []
     if args.what in ("all", "mechanization"):
-        from fusionkit.bench import bench_mechanization
+        from fusionkit.study.bench import bench_mechanization
 
         results.append({"what": "mechanization", **bench_mechanization(n_samples=args.samples)})
     if args.what in ("all", "navigator"):
@@ -126,7 +126,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         cmd = [
             sys.executable,
             "-m",
-            "fusionkit.benchcli",
+            "fusionkit.cli.bench",
             "navigator",
             str(args.duration_s),
             json.dumps(list(args.overrides)),

@@ -16,7 +16,7 @@ Trajectories are dicts of arrays (see :func:`evaluate`)::
     mode      (N,)    regime strings INIT/COARSE/FINE/NAV/PRED (optional, estimate only)
 
 Position errors are resolved in the local NED frame at the reference point
-(:func:`fusionkit.earth.lla_to_ned`, exact through ECEF).
+(:func:`fusionkit.nav.earth.lla_to_ned`, exact through ECEF).
 
 Per outage window ``[t0, t1]`` (only reference epochs with ``t0 <= t <= t1``
 count) :func:`evaluate` gives Table III's RMS of the north and east position
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from fusionkit import earth
+from fusionkit.nav import earth
 
 __all__ = [
     "WINDOW_METRICS",
@@ -452,7 +452,7 @@ def evaluate(
     A constant 3 m north offset gives RMS N = 3 m and E = 0 m:
 
     >>> import numpy as np
-    >>> from fusionkit import earth
+    >>> from fusionkit.nav import earth
     >>> t = np.arange(0.0, 10.0)
     >>> lat = np.full(10, 0.7); lon = np.full(10, 0.3); h = np.zeros(10)
     >>> r_m, _ = earth.radii(0.7)
