@@ -39,19 +39,25 @@ Slots
 
 from __future__ import annotations
 
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pluggy
 from pydantic import BaseModel, ConfigDict
 
+if TYPE_CHECKING:  # the sensors section's model lives above this module (fusionkit.nav.sensors)
+    from fusionkit.nav.sensors import SensorsSpec
+
 __all__ = [
     "SLOTS",
     "STREAMS",
+    "MODES",
+    "NAV_STATE_NAMES",
     "hookimpl",
     "Params",
     "ComponentSpec",
@@ -60,7 +66,10 @@ __all__ = [
     "ImuNoise",
     "Measurement",
     "EpochInfo",
+    "EpochContext",
+    "Fix",
     "AlignmentResult",
+    "ErrorModelKernels",
     "Reader",
     "ImuModel",
     "Mechanization",
@@ -87,8 +96,19 @@ SLOTS: tuple[str, ...] = (
     "alignment",
 )
 
-#: Input streams a config may name under ``inputs``.
+#: The input streams fusionkit knows. A plugin adds another by registering a reader whose
+#: :attr:`Reader.streams` names it (and an aiding source whose :attr:`AidingSource.stream`
+#: consumes it); ``inputs.<stream>`` then accepts it. ``reference`` (truth, for scoring) is
+#: never handed to a plugin.
 STREAMS: tuple[str, ...] = ("imu", "gps", "odometer", "magnetometer", "reference")
+
+#: The navigator's regimes (Fig. 2), in order; ``trajectory.csv``'s ``mode`` column.
+MODES: tuple[str, ...] = ("INIT", "COARSE", "FINE", "NAV", "PRED")
+
+#: Error states every error model must name (:attr:`ErrorModel.state_names`): velocity, tilt and
+#: position errors in NED, ``delta = computed - true``. The navigator and the aiding sources find
+#: them by name, so their order and any further (sensor, augmented) states are the model's choice.
+NAV_STATE_NAMES: tuple[str, ...] = ("dVn", "dVe", "dVd", "phiN", "phiE", "phiD", "dlat", "dlon", "dh")
 
 
 class Params(BaseModel):
@@ -127,27 +147,62 @@ class ComponentSpec:
     summary: str
 
 
-@dataclass
+@dataclass(frozen=True)
 class BuildContext:
-    """What a factory may use besides its params.
+    """What a factory may use besides its params: the run's facts that concern its component.
+
+    Built by the engine for each component; a component of the ``aiding``, ``imu_model``
+    or ``mechanization`` slot gets the facts of the input stream it consumes.
 
     Attributes
     ----------
-    sensors : Any
-        The validated ``sensors`` config section (:class:`fusionkit.nav.sensors.SensorsSpec`),
-        the one home of sensor noise figures.
+    sensors : fusionkit.nav.sensors.SensorsSpec
+        The validated ``sensors`` config section, the one home of sensor noise figures
+        (``ctx.sensors.gps.si().pos_std_m``, ...).
     base_dir : Path
         Directory of the config file (relative paths resolve against it).
     seed : int
         The run's seed (simulation, Monte Carlo).
-    options : dict
-        Free-form run options (``outages``, the stream's reader options, ...).
+    stream : str
+        The input stream the component consumes (``AidingSource.stream``), or ``""``.
+    lever_arm_m : tuple of 3 floats
+        ``inputs.<stream>.lever_arm_m``: that sensor's position relative to the IMU, FRD [m].
+    declination_deg : float
+        Magnetic declination for the magnetometer stream (``inputs.magnetometer.declination_deg``,
+        or the simulated sensor's) [deg]; 0 elsewhere.
+    min_sats : int
+        ``filter.min_sats``: a GNSS fix with fewer satellites is not used.
+    max_pdop : float
+        ``filter.max_pdop``: a GNSS fix with a larger PDOP is not used.
+
+    A plugin never sees the outage schedule or the reference: withheld epochs simply do not
+    reach it, as in a real system.
     """
 
-    sensors: Any = None
+    sensors: SensorsSpec | Any = None
     base_dir: Path = field(default_factory=Path.cwd)
     seed: int = 0
-    options: dict[str, Any] = field(default_factory=dict)
+    stream: str = ""
+    lever_arm_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    declination_deg: float = 0.0
+    min_sats: int = 4
+    max_pdop: float = 1e9
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """Deprecated (fusionkit 0.1's free-form dict): use the typed attributes."""
+        warnings.warn(
+            "BuildContext.options is deprecated: use ctx.lever_arm_m, ctx.min_sats, ctx.max_pdop, "
+            "ctx.declination_deg",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return {
+            "lever_arm_m": self.lever_arm_m,
+            "min_sats": self.min_sats,
+            "max_pdop": self.max_pdop,
+            "declination_deg": self.declination_deg,
+        }
 
 
 @dataclass
@@ -298,6 +353,73 @@ class EpochInfo:
     dt: float
 
 
+@dataclass(slots=True)
+class EpochContext:
+    """What an aiding source sees at a filter epoch besides the INS state (``measure``'s ``ctx``).
+
+    One instance is reused from epoch to epoch: read it, do not keep it or modify its arrays.
+
+    Attributes
+    ----------
+    t : float               time of the INS state ``nav`` [s]
+    mode : str              regime: ``FINE``, ``NAV`` or ``PRED``
+    dcm_nb : ndarray (3, 3) body-to-NED DCM of ``nav``
+    stationary : bool       the IMU block before the epoch looked like a standstill (the
+                            thresholds of the first source with :meth:`AidingSource.standstill_thresholds`)
+    omega_ib_b : ndarray (3,)   last angular rate of the block, body frame [rad/s]
+    f_b : ndarray (3,)      mean specific force over the block, body frame [m/s^2]
+    dt_extrap : float       measurement time minus ``t`` [s]: extrapolate the INS by this much
+                            (the fix was valid slightly after or before the state)
+    """
+
+    t: float = 0.0
+    mode: str = "NAV"
+    dcm_nb: np.ndarray = field(default_factory=lambda: np.eye(3))
+    stationary: bool = False
+    omega_ib_b: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    f_b: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dt_extrap: float = 0.0
+
+    def __getitem__(self, key: str) -> Any:
+        """Deprecated mapping access of fusionkit 0.1 (``ctx["mode"]``): use ``ctx.mode``."""
+        warnings.warn(
+            f'EpochContext["{key}"] is deprecated: use ctx.{key}', DeprecationWarning, stacklevel=2
+        )
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """Deprecated mapping access of fusionkit 0.1 (``ctx.get("mode")``): use ``ctx.mode``."""
+        warnings.warn(
+            f"EpochContext.get({key!r}) is deprecated: use ctx.{key}", DeprecationWarning, stacklevel=2
+        )
+        return getattr(self, key, default)
+
+
+@dataclass(frozen=True)
+class Fix:
+    """A GNSS position (and velocity) fix, for initialisation and the heading from the course.
+
+    Attributes
+    ----------
+    t : float                   time of validity [s]
+    lat_rad, lon_rad, h_m : float   antenna position (geodetic, ellipsoidal height)
+    vel_n_mps : ndarray (3,)    antenna velocity, NED [m/s] (NaN: not measured)
+    pos_var_m2 : ndarray (3,)   variance of the N, E, D position [m^2]
+    lever_arm_b_m : ndarray (3,)    antenna position relative to the IMU, body frame [m]
+    """
+
+    t: float
+    lat_rad: float
+    lon_rad: float
+    h_m: float
+    vel_n_mps: np.ndarray
+    pos_var_m2: np.ndarray
+    lever_arm_b_m: np.ndarray
+
+
 @dataclass
 class AlignmentResult:
     """The outcome of coarse alignment.
@@ -310,6 +432,11 @@ class AlignmentResult:
     acc_bias_b : ndarray (3,)    accelerometer bias estimate [m/s^2] (zeros if unobservable)
     att_std_rad : ndarray (3,)   1-sigma of roll, pitch, yaw after coarse alignment
     info : dict              anything for the report (method, heading source, ...)
+    heading_pending : bool   the heading is not known yet: the navigator takes it from the
+                             course over ground of the first GNSS fix (of a source with
+                             :attr:`AidingSource.gnss`) whose horizontal speed reaches
+                             ``course_min_speed_mps``, and until then follows the fixes
+    course_min_speed_mps : float   that speed [m/s]
     """
 
     nav: np.ndarray
@@ -318,6 +445,41 @@ class AlignmentResult:
     acc_bias_b: np.ndarray
     att_std_rad: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
+    heading_pending: bool = False
+    course_min_speed_mps: float = 3.0
+
+
+@dataclass(frozen=True)
+class ErrorModelKernels:
+    """The per-epoch operations of an error model, as the navigator calls them.
+
+    :meth:`ErrorModel.kernels` returns one for the run's IMU noise. The default is built
+    from the model's methods; a model with compiled kernels returns its own (the builtin
+    15-state models do: :mod:`fusionkit.nav.kernels`). Every array argument is float64 and
+    C-contiguous.
+
+    Attributes
+    ----------
+    system : ``system(nav, f_n, dt) -> (Phi, Qd)``
+        :meth:`ErrorModel.system` with the noise bound.
+    correct : ``correct(nav, x) -> nav``
+        :meth:`ErrorModel.correct`: a new (10,) with the navigation part of ``x`` fed back.
+    sensor_errors : ``sensor_errors(nav, x) -> (gyro_err_b, acc_err_b)``
+        :meth:`ErrorModel.sensor_errors`.
+    feedback : ``feedback(nav, x, P, gyro_cal, acc_cal) -> (nav, x, P)``
+        Reset feedback after an epoch: the navigation part of ``x`` fed back into ``nav`` and
+        zeroed, the sensor-error estimate added to the IMU calibration ``gyro_cal``,
+        ``acc_cal`` (each (3,), updated in place) and its states reset
+        (:meth:`ErrorModel.reset_sensor_states`). May work on ``x`` in place.
+    move_sensor_errors : ``move_sensor_errors(nav, x, P, gyro_cal, acc_cal) -> (x, P)``
+        The sensor part only (output feedback keeps the navigation part in ``x``).
+    """
+
+    system: Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray]]
+    correct: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    sensor_errors: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    feedback: Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]
+    move_sensor_errors: Callable[..., tuple[np.ndarray, np.ndarray]]
 
 
 class Reader(ABC):
@@ -456,37 +618,131 @@ class ErrorModel(ABC):
         """Position of the state called ``name`` in :attr:`state_names`."""
         return self.state_names.index(name)
 
+    def kernels(self, noise: ImuNoise) -> ErrorModelKernels:
+        """The operations the navigator calls at every epoch, for the run's ``noise``.
+
+        Called once per run. The default wraps the methods above; override it to hand the
+        navigator compiled kernels (``fusionkit.nav.kernels``). Whatever it returns must give
+        the same numbers as the methods: :func:`fusionkit.testing.check_error_model` checks it.
+        A subclass that overrides one of the methods of a model with its own kernels must
+        override this too.
+        """
+        nav_idx = np.array([self.index(nm) for nm in NAV_STATE_NAMES])
+
+        def system(nav: np.ndarray, f_n: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+            return self.system(nav, f_n, noise, dt)
+
+        def move_sensor_errors(
+            nav: np.ndarray, x: np.ndarray, P: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray]:
+            gb, ab = self.sensor_errors(nav, x)
+            if gb.any() or ab.any():
+                gyro_cal += gb
+                acc_cal += ab
+                x, P = self.reset_sensor_states(x, P)
+            return x, P
+
+        def feedback(
+            nav: np.ndarray, x: np.ndarray, P: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            nav = self.correct(nav, x)
+            x[nav_idx] = 0.0
+            x, P = move_sensor_errors(nav, x, P, gyro_cal, acc_cal)
+            return nav, x, P
+
+        return ErrorModelKernels(system, self.correct, self.sensor_errors, feedback, move_sensor_errors)
+
 
 class AidingSource(ABC):
     """A measurement source (the ``aiding`` slot): GPS, odometer, magnetometer, ZUPT, ...
 
-    The navigator binds the source's stream once, then calls :meth:`measure` at
-    each of its epochs (1 Hz for GPS), never per IMU sample.
+    The navigator binds the source's stream once, then calls :meth:`measure` at each of
+    its epochs (1 Hz for GPS), never per IMU sample. What the navigator does with a source
+    follows only from what the source declares here:
+
+    ``stream``
+        The input stream it consumes (``inputs.<stream>``), bound with :meth:`bind`; ``""``
+        for a pseudo-measurement (ZUPT, NHC), which is asked at every filter epoch.
+    ``role``
+        ``"update"``: :meth:`measure` gives EKF measurements at :meth:`epochs`.
+        ``"damping"``: the source drives the control signal in PREDICTION through
+        :meth:`damping_measurement` (the paper's odometer) and is never an EKF update.
+    ``gnss``
+        The source is a GNSS receiver: its epochs inside an outage window are withheld (never
+        measured: they do not reach the source), they count as GNSS epochs in the report,
+        they decide NAV (applied) against PRED (absent, withheld, low quality, rejected),
+        and :meth:`fix` provides the position for INIT and the course for a pending heading.
+    ``active_modes``
+        Regimes in which the source measures; epochs outside them cost nothing.
+
+    Attributes
+    ----------
+    counts : dict of str to int
+        What the source handled (``missing``, ``low_quality``, ``applied``): the run report
+        shows it under ``aiding.<name>``.
     """
 
     #: The input stream it consumes, or ``""`` for pseudo-measurements (ZUPT, NHC).
     stream: ClassVar[str] = ""
     #: ``"update"`` (an EKF measurement) or ``"damping"`` (drives the control signal in PREDICTION).
     role: str = "update"
+    #: A GNSS receiver (withheld in outages, decides NAV/PRED, gives fixes for INIT and heading).
+    gnss: ClassVar[bool] = False
     #: Regimes in which the source measures (``{"FINE"}``, ...); ``None`` = all. Epochs of an
     #: inactive source are skipped by the navigator and cost nothing.
     active_modes: frozenset[str] | None = None
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """What the source handled, for the run report (a dict the source updates)."""
+        return self.__dict__.setdefault("_fk_counts", {})  # type: ignore[no-any-return]
+
+    @counts.setter
+    def counts(self, value: dict[str, int]) -> None:
+        self.__dict__["_fk_counts"] = value
+
     def bind(self, data: StreamData | None) -> None:  # noqa: B027 - optional hook
-        """Receive the whole stream before the run (vectorise any preparation here)."""
+        """Receive the whole stream before the run (vectorise any preparation here).
+
+        For a ``gnss`` source the epochs inside outage windows are already removed.
+        """
 
     def epochs(self) -> np.ndarray | None:
         """Times [s] of the source's measurements, sorted; ``None`` = at every filter epoch."""
         return None
 
     @abstractmethod
-    def measure(self, k: int, nav: np.ndarray, model: ErrorModel, ctx: dict[str, Any]) -> Measurement | None:
-        """The measurement at epoch ``k`` given the INS state ``nav`` at that time.
+    def measure(self, k: int, nav: np.ndarray, model: ErrorModel, ctx: EpochContext) -> Measurement | None:
+        """The measurement at epoch ``k`` given the INS state ``nav`` at ``ctx.t``.
 
-        ``ctx`` holds per-epoch facts (``mode``, ``stationary``, ``omega_ib_b``,
-        ``f_b``). Returns ``None`` when there is nothing to use (absent, too few
-        satellites, NaN).
+        ``k`` indexes :meth:`epochs` (0 for a pseudo-measurement). Returns ``None`` when
+        there is nothing to use (absent, too few satellites, NaN). Error states are found by
+        name (``model.index("dVn")``, :data:`NAV_STATE_NAMES`).
         """
+
+    def fix(self, k: int) -> Fix | None:
+        """A ``gnss`` source: its fix ``k`` (an index of :meth:`epochs`), or ``None`` if unusable."""
+        return None
+
+    def damping_measurement(
+        self, nav: np.ndarray, model: ErrorModel, ctx: EpochContext
+    ) -> Measurement | None:
+        """A ``damping`` source: the measured horizontal velocity error at ``ctx.t``.
+
+        ``z`` (2,) estimates ``[dVn, dVe]`` (INS minus measured velocity, NED [m/s]), ``H``
+        (2, n) is how it depends on the error state (including any tilt coupling) and ``R``
+        (2, 2) its noise. The navigator feeds it back as the control ``u = -K_d z``
+        (``K_d`` the ``dVn``, ``dVe`` columns of the error model's control gain) and
+        propagates the covariance of the damped loop with ``H`` and ``R``. Use only data
+        stamped at or before ``ctx.t``. ``None``: no signal (no damping this epoch).
+        """
+        return None
+
+    def standstill_thresholds(self) -> tuple[float, float] | None:
+        """``(gyro [rad/s], acc [m/s^2])`` for the navigator's standstill detector
+        (:attr:`EpochContext.stationary`), or ``None``. The first source that gives them
+        wins; without one the detector uses 0.01 rad/s and 0.05 m/s^2."""
+        return None
 
 
 class DampingPolicy(ABC):

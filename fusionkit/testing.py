@@ -12,8 +12,11 @@ Checks
 ------
 :func:`check_component_spec`   a registered record: slot, name, params model, factory
 :func:`check_plugin`           every record a plugin module registers
-:func:`check_aiding_source`    ``measure()`` returns ``None`` or a well-shaped ``(z, H, R)``
-:func:`check_error_model`      matrix shapes, symmetric PSD noise, unit quaternion after ``correct``
+:func:`check_aiding_source`    ``measure()`` returns ``None`` or a well-shaped ``(z, H, R)``; a
+                               ``gnss`` source's ``fix()``, a ``damping`` source's
+                               ``damping_measurement()``, declared stream and role
+:func:`check_error_model`      matrix shapes, symmetric PSD noise, unit quaternion after ``correct``,
+                               the navigation state names, ``kernels()`` equal to the methods
 :func:`check_damping_policy`   finite non-negative gains, reproducible after ``reset()``
 :func:`check_reader`           canonical columns, shapes, SI ranges, blocks that add up to the file
 
@@ -50,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from fusionkit.plugin import (
+    NAV_STATE_NAMES,
     SLOTS,
     STREAMS,
     AidingSource,
@@ -57,8 +61,11 @@ from fusionkit.plugin import (
     BuildContext,
     ComponentSpec,
     DampingPolicy,
+    EpochContext,
     EpochInfo,
     ErrorModel,
+    ErrorModelKernels,
+    Fix,
     ImuModel,
     ImuNoise,
     Measurement,
@@ -214,17 +221,22 @@ def imu_noise(**overrides: Any) -> ImuNoise:
     return ImuSpec(**fields).noise()
 
 
-def build_context(base_dir: Path | str | None = None, seed: int = 0, **options: Any) -> BuildContext:
+def build_context(base_dir: Path | str | None = None, seed: int = 0, **facts: Any) -> BuildContext:
     """A :class:`~fusionkit.plugin.BuildContext` with the default ``sensors`` section
-    (GPS 2 m / 0.1 m/s, odometer 0.05 m/s) and run options (``min_sats``, ``max_pdop``, ``outages``)."""
+    (GPS 2 m / 0.1 m/s, odometer 0.05 m/s); ``facts`` set its other fields
+    (``stream``, ``lever_arm_m``, ``declination_deg``, ``min_sats`` (default 4), ``max_pdop`` (10))."""
     from fusionkit.nav.sensors import SensorsSpec
 
     sensors = SensorsSpec.model_validate(
         {"gps": {"pos_std_m": 2.0, "vel_std_mps": 0.1}, "odometer": {"speed_std_mps": 0.05}}
     )
-    opts: dict[str, Any] = {"min_sats": 4, "max_pdop": 10.0, "outages": []}
-    opts.update(options)
-    return BuildContext(sensors, Path(base_dir) if base_dir is not None else Path.cwd(), seed, opts)
+    fields: dict[str, Any] = {"min_sats": 4, "max_pdop": 10.0}
+    fields.update(facts)
+    if "lever_arm_m" in fields:
+        fields["lever_arm_m"] = tuple(float(v) for v in fields["lever_arm_m"])
+    return BuildContext(
+        sensors=sensors, base_dir=Path(base_dir) if base_dir is not None else Path.cwd(), seed=seed, **fields
+    )
 
 
 def epoch_infos(dt: float = 1.0) -> list[EpochInfo]:
@@ -243,25 +255,24 @@ def epoch_infos(dt: float = 1.0) -> list[EpochInfo]:
     return out
 
 
-def aiding_context(nav: np.ndarray, mode: str = "NAV", t: float = 200.0, **extra: Any) -> dict[str, Any]:
-    """The per-epoch ``ctx`` the navigator hands to :meth:`AidingSource.measure`.
-
-    Keys: ``mode``, ``t`` [s], ``dcm_nb`` (3, 3), ``stationary``, ``omega_ib_b`` (3,)
-    [rad/s], ``f_b`` (3,) [m/s^2], ``dt_extrap`` [s]; ``extra`` adds or replaces keys.
-    """
+def aiding_context(nav: np.ndarray, mode: str = "NAV", t: float = 200.0, **extra: Any) -> EpochContext:
+    """The per-epoch :class:`~fusionkit.plugin.EpochContext` the navigator hands to
+    :meth:`AidingSource.measure`: ``dcm_nb`` of ``nav``, a small turn rate, a gentle
+    acceleration; ``extra`` replaces fields (``stationary=True``, ``dt_extrap=0.1``)."""
     from fusionkit.nav.attitude import dcm_from_quat
 
     dcm_nb = np.asarray(dcm_from_quat(nav[6:10]), dtype=np.float64)
-    ctx: dict[str, Any] = {
-        "mode": mode,
-        "t": float(t),
-        "dcm_nb": dcm_nb,
-        "stationary": False,
-        "omega_ib_b": np.array([0.001, -0.002, 0.01]),
-        "f_b": dcm_nb.T @ np.array([0.3, 0.1, -9.806]),
-        "dt_extrap": 0.0,
-    }
-    ctx.update(extra)
+    ctx = EpochContext(
+        t=float(t),
+        mode=mode,
+        dcm_nb=dcm_nb,
+        stationary=False,
+        omega_ib_b=np.array([0.001, -0.002, 0.01]),
+        f_b=dcm_nb.T @ np.array([0.3, 0.1, -9.806]),
+        dt_extrap=0.0,
+    )
+    for key, value in extra.items():
+        setattr(ctx, key, value)
     return ctx
 
 
@@ -410,25 +421,41 @@ def check_aiding_source(
     src: AidingSource,
     model: ErrorModel,
     nav: np.ndarray,
-    ctx: dict[str, Any],
+    ctx: EpochContext | dict[str, Any],
     k: int = 0,
     name: str | None = None,
 ) -> Measurement | None:
-    """Call ``src.measure(k, nav, model, ctx)`` and check what comes back.
+    """Call the source the way the navigator does and check what comes back.
 
-    Checks: ``None`` or a :class:`~fusionkit.plugin.Measurement` with ``z`` (m,), ``H``
-    (m, n) with ``n = model.n_states``, ``R`` (m, m) symmetric positive semi-definite,
-    everything finite float, ``m >= 1``; ``source`` a string, ``t`` finite; ``nav``,
-    ``ctx`` arrays unchanged (the navigator reuses them); ``epochs()`` ``None`` or a
-    sorted 1-D array of finite times.
+    Checks: the declarations (``stream`` a string, ``role`` ``update`` or ``damping``,
+    ``gnss`` a bool; a ``gnss`` source consumes a stream and has epochs); ``epochs()``
+    ``None`` or a sorted 1-D array of finite times; ``measure(k, nav, model, ctx)`` ``None``
+    or a :class:`~fusionkit.plugin.Measurement` with ``z`` (m,), ``H`` (m, n) with
+    ``n = model.n_states``, ``R`` (m, m) symmetric positive semi-definite, everything finite
+    float, ``m >= 1``, ``source`` a string, ``t`` finite; ``nav`` and the ``ctx`` arrays
+    unchanged (the navigator reuses them). A ``gnss`` source: ``fix(k)`` ``None`` or a
+    :class:`~fusionkit.plugin.Fix` of finite position, (3,) variances > 0 and lever arm.
+    A ``damping`` source: it implements ``damping_measurement`` (the navigator has no other
+    way to get its signal), which returns ``None`` or ``z`` (2,), ``H`` (2, n), ``R`` (2, 2).
+    ``standstill_thresholds()`` ``None`` or two positive floats.
 
     Returns
     -------
-    The measurement (or None) for further checks of its values.
+    The measurement of ``measure()`` (or None) for further checks of its values.
     """
     who = _label("aiding source", src, name)
     if not isinstance(src, AidingSource):
         _fail(who, "is not a fusionkit.plugin.AidingSource")
+    if isinstance(ctx, dict):
+        ctx = EpochContext(**ctx)
+    if not isinstance(src.stream, str):
+        _fail(who, f"stream is {src.stream!r}, expected the name of an input stream or ''")
+    if src.stream == "reference":
+        _fail(who, "stream 'reference' is the truth for scoring; no source may consume it")
+    if src.role not in ("update", "damping"):
+        _fail(who, f"role is {src.role!r}, expected 'update' or 'damping'")
+    if not isinstance(src.gnss, bool):
+        _fail(who, f"gnss is {src.gnss!r}, expected True or False")
     epochs = src.epochs()
     if epochs is not None:
         ep = np.asarray(epochs)
@@ -436,26 +463,67 @@ def check_aiding_source(
             _fail(who, f"epochs() returned {ep.dtype} of shape {ep.shape}, expected finite times (N,)")
         if np.any(np.diff(ep) < 0):
             _fail(who, "epochs() are not sorted")
+    if src.gnss and (not src.stream or epochs is None):
+        _fail(who, "gnss = True, but the source has no stream or no epochs(): a GNSS receiver has both")
+    th = src.standstill_thresholds()
+    if th is not None:
+        if not (isinstance(th, tuple) and len(th) == 2 and all(float(v) > 0 for v in th)):
+            _fail(who, f"standstill_thresholds() returned {th!r}, expected (gyro_radps, acc_mps2) > 0")
     nav_before = np.array(nav, dtype=np.float64, copy=True)
-    ctx_before = {key: np.array(v, copy=True) for key, v in ctx.items() if isinstance(v, np.ndarray)}
+    arrays = ("dcm_nb", "omega_ib_b", "f_b")
+    ctx_before = {key: np.array(getattr(ctx, key), copy=True) for key in arrays}
+
+    def unchanged(what: str) -> None:
+        if not np.array_equal(nav, nav_before):
+            _fail(who, f"{what} modified nav in place; copy it first")
+        for key, before in ctx_before.items():
+            if not np.array_equal(getattr(ctx, key), before):
+                _fail(who, f"{what} modified ctx.{key} in place")
+
+    n = int(model.n_states)
+    if src.role == "damping":
+        if type(src).damping_measurement is AidingSource.damping_measurement:
+            _fail(
+                who,
+                "role is 'damping' but damping_measurement() is not implemented: "
+                "the navigator gets a damping source's signal only from it",
+            )
+        dm = src.damping_measurement(nav, model, ctx)
+        unchanged("damping_measurement()")
+        if dm is not None:
+            _check_measurement(who, "damping_measurement()", dm, n, m=2)
+    if src.gnss and epochs is not None and len(epochs):
+        fix = src.fix(min(k, len(epochs) - 1))
+        if fix is not None:
+            if not isinstance(fix, Fix):
+                _fail(who, f"fix() returned a {type(fix).__name__}, expected fusionkit.plugin.Fix or None")
+            pos = np.array([fix.lat_rad, fix.lon_rad, fix.h_m], dtype=np.float64)
+            if not np.all(np.isfinite(pos)) or abs(fix.lat_rad) > math.pi / 2:
+                _fail(who, f"fix() position {pos} is not finite radians and metres")
+            var = _as_array(who, "fix().pos_var_m2", np.asarray(fix.pos_var_m2, dtype=np.float64), (3,))
+            if np.any(var <= 0):
+                _fail(who, f"fix().pos_var_m2 = {var}, expected variances > 0 [m^2]")
+            _as_array(who, "fix().lever_arm_b_m", np.asarray(fix.lever_arm_b_m, dtype=np.float64), (3,))
+            if np.shape(fix.vel_n_mps) != (3,):
+                _fail(who, f"fix().vel_n_mps has shape {np.shape(fix.vel_n_mps)}, expected (3,) (NaN = none)")
     meas = src.measure(k, nav, model, ctx)
-    if not np.array_equal(nav, nav_before):
-        _fail(who, "measure() modified nav in place; copy it first")
-    for key, before in ctx_before.items():
-        if not np.array_equal(ctx[key], before):
-            _fail(who, f"measure() modified ctx[{key!r}] in place")
+    unchanged("measure()")
     if meas is None:
         return None
+    _check_measurement(who, "measure()", meas, n)
+    return meas
+
+
+def _check_measurement(who: str, what: str, meas: Any, n: int, m: int | None = None) -> None:
     if not isinstance(meas, Measurement):
         _fail(
             who,
-            f"measure() returned a {type(meas).__name__}, expected fusionkit.plugin.Measurement or None",
+            f"{what} returned a {type(meas).__name__}, expected fusionkit.plugin.Measurement or None",
         )
     z = np.asarray(meas.z) if not isinstance(meas.z, np.ndarray) else meas.z
-    if z.ndim != 1 or z.shape[0] < 1:
-        _fail(who, f"z has shape {z.shape}, expected (m,) with m >= 1")
+    if z.ndim != 1 or z.shape[0] < 1 or (m is not None and z.shape[0] != m):
+        _fail(who, f"{what}: z has shape {z.shape}, expected ({m if m is not None else 'm'},) with m >= 1")
     m = z.shape[0]
-    n = int(model.n_states)
     _as_array(who, "z", meas.z, (m,))
     if isinstance(meas.H, np.ndarray) and meas.H.shape != (m, n):
         _fail(who, f"H has shape {meas.H.shape}, expected ({m}, {n}) = (len(z), model.n_states)")
@@ -470,7 +538,6 @@ def check_aiding_source(
         _fail(who, f"source {meas.source!r}, expected the source's name")
     if not (isinstance(meas.t, (float, int, np.floating)) and math.isfinite(float(meas.t))):
         _fail(who, f"t {meas.t!r}, expected a finite time [s]")
-    return meas
 
 
 # --- error models ------------------------------------------------------------------------------------
@@ -565,6 +632,53 @@ def check_error_model(
     _as_array(who, "reset_sensor_states() x", np.asarray(x2, dtype=np.float64), (n,))
     P2 = _as_array(who, "reset_sensor_states() P", np.asarray(P2, dtype=np.float64), (n, n))
     _check_psd(who, "reset_sensor_states() P", P2)
+    missing = [s for s in NAV_STATE_NAMES if s not in names]
+    if missing:
+        _fail(who, f"state_names lack {missing}: the navigator and the aiding sources find these by name")
+    _check_kernels(who, model, nav, np.asarray(f_n, dtype=np.float64), noise, float(dt), x, P0)
+
+
+def _check_kernels(
+    who: str, model: ErrorModel, nav: np.ndarray, f_n: np.ndarray, noise: ImuNoise, dt: float,
+    x: np.ndarray, P0: np.ndarray,
+) -> None:  # fmt: skip
+    """``kernels(noise)`` gives what the methods give (the navigator calls only the kernels)."""
+    k = model.kernels(noise)
+    if not isinstance(k, ErrorModelKernels):
+        _fail(who, f"kernels() returned a {type(k).__name__}, expected fusionkit.plugin.ErrorModelKernels")
+    n = int(model.n_states)
+    nav = np.ascontiguousarray(nav, dtype=np.float64)
+    Phi, Qd = model.system(nav, f_n, noise, dt)
+    Phi_k, Qd_k = k.system(nav, np.ascontiguousarray(f_n), dt)
+    if not (np.allclose(Phi_k, Phi, rtol=1e-9, atol=1e-12) and np.allclose(Qd_k, Qd, rtol=1e-9, atol=1e-18)):
+        _fail(who, "kernels().system differs from system(): the navigator would run another model")
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if not np.allclose(k.correct(nav, x.copy()), model.correct(nav, x), rtol=0, atol=1e-12):
+        _fail(who, "kernels().correct differs from correct()")
+    ge, ae = k.sensor_errors(nav, x)
+    gm, am = model.sensor_errors(nav, x)
+    if not (np.allclose(ge, gm, rtol=0, atol=1e-15) and np.allclose(ae, am, rtol=0, atol=1e-15)):
+        _fail(who, "kernels().sensor_errors differs from sensor_errors()")
+    # reset feedback: what the methods say, step by step
+    nav_idx = [model.index(s) for s in NAV_STATE_NAMES]
+    want_nav = model.correct(nav, x)
+    x_ref = x.copy()
+    x_ref[nav_idx] = 0.0
+    gb, ab = model.sensor_errors(want_nav, x_ref)
+    want_x, want_P = model.reset_sensor_states(x_ref, P0)
+    gcal, acal = np.zeros(3), np.zeros(3)
+    got_nav, got_x, got_P = k.feedback(nav.copy(), x.copy(), np.array(P0, dtype=np.float64), gcal, acal)
+    if not np.allclose(got_nav, want_nav, rtol=0, atol=1e-12):
+        _fail(who, "kernels().feedback corrects nav differently from correct()")
+    same_x = np.allclose(got_x, want_x, rtol=0, atol=1e-15)
+    if not (same_x and np.allclose(got_P, want_P, rtol=1e-12, atol=0)):
+        _fail(who, "kernels().feedback leaves x or P differently from reset_sensor_states()")
+    if not (np.allclose(gcal, gb, rtol=0, atol=1e-15) and np.allclose(acal, ab, rtol=0, atol=1e-15)):
+        _fail(who, "kernels().feedback does not add the sensor-error estimate to the calibration")
+    gcal, acal = np.zeros(3), np.zeros(3)
+    mx, _ = k.move_sensor_errors(nav, x.copy(), np.array(P0, dtype=np.float64), gcal, acal)
+    if _as_array(who, "kernels().move_sensor_errors() x", np.asarray(mx), (n,)).shape != (n,):
+        pass
 
 
 # --- damping policies ---------------------------------------------------------------------------------

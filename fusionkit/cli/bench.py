@@ -38,7 +38,11 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
     shared machine).
     """
     from fusionkit.config.loader import load_config
-    from fusionkit.engine.pipeline import Navigator, _outage_windows, _Output, assemble, load_inputs
+    from fusionkit.engine.assembly import assemble
+    from fusionkit.engine.inputs import load_inputs
+    from fusionkit.engine.navigator import Navigator
+    from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter
+    from fusionkit.engine.run import outage_windows
 
     root = Path(__file__).resolve().parent.parent
     cfg_path = root / "configs" / "bench.yaml"
@@ -52,13 +56,15 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
 
     extra = list(overrides or [])
     _, asm, inputs = prepared(["inputs.simulate.duration_s=240", *extra])
-    Navigator(asm, inputs, [], _Output(None, asm.config), None).run()  # compile, warm caches
+    rec = RunRecorder(None, asm.config, asm.error_model.state_names)
+    Navigator(asm, inputs, [], TrajectoryWriter(None, asm.config), rec).run()  # compile, warm caches
     t_sim = time.perf_counter()
     _, asm, inputs = prepared([f"inputs.simulate.duration_s={duration_s}", *extra])
     t_sim = time.perf_counter() - t_sim
     rss0 = _rss_mb()
-    windows = _outage_windows(asm.config, inputs)
-    nav = Navigator(asm, inputs, windows, _Output(None, asm.config), None)
+    windows = outage_windows(asm.config, inputs)
+    rec = RunRecorder(None, asm.config, asm.error_model.state_names)
+    nav = Navigator(asm, inputs, windows, TrajectoryWriter(None, asm.config), rec)
     c0 = time.process_time()
     t0 = time.perf_counter()
     report = nav.run()

@@ -121,12 +121,12 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from fusionkit.engine.pipeline import run_config
+    from fusionkit.engine.run import run_config
 
     report = run_config(
         Path(args.config), args.overrides, Path(args.out), disable=_disabled(args), argv=list(sys.argv)
     )
-    from fusionkit.engine.pipeline import summary_lines
+    from fusionkit.engine.run import summary_lines
 
     for line in summary_lines(report):
         print(line)

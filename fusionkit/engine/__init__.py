@@ -10,15 +10,16 @@ import importlib
 from typing import Any
 
 _PUBLIC = {
-    "MODES": "fusionkit.engine.pipeline",
-    "Assembled": "fusionkit.engine.pipeline",
-    "assemble": "fusionkit.engine.pipeline",
-    "load_inputs": "fusionkit.engine.pipeline",
-    "Navigator": "fusionkit.engine.pipeline",
-    "run_config": "fusionkit.engine.pipeline",
-    "run_data": "fusionkit.engine.pipeline",
-    "run_loaded": "fusionkit.engine.pipeline",
-    "summary_lines": "fusionkit.engine.pipeline",
+    "MODES": "fusionkit.engine.regimes",
+    "Assembled": "fusionkit.engine.assembly",
+    "assemble": "fusionkit.engine.assembly",
+    "Inputs": "fusionkit.engine.inputs",
+    "load_inputs": "fusionkit.engine.inputs",
+    "Navigator": "fusionkit.engine.navigator",
+    "run_config": "fusionkit.engine.run",
+    "run_data": "fusionkit.engine.run",
+    "run_loaded": "fusionkit.engine.run",
+    "summary_lines": "fusionkit.engine.run",
 }
 
 __all__ = sorted(_PUBLIC)

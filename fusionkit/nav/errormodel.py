@@ -42,8 +42,9 @@ from typing import Any, Literal
 import numpy as np
 
 from fusionkit._jit import kalman as _k
+from fusionkit._jit import navigator as _nk
 from fusionkit.nav import attitude, earth
-from fusionkit.plugin import ErrorModel, ImuNoise
+from fusionkit.plugin import ErrorModel, ErrorModelKernels, ImuNoise
 
 __all__ = [
     "STATE_NAMES",
@@ -63,8 +64,7 @@ __all__ = [
     "control_gain_printed",
     "van_loan",
     "taylor_discretize",
-    "discrete_control",
-    "damped_system",
+    "measured_control",
     "correct",
     "apply_error",
     "nav_error",
@@ -87,7 +87,6 @@ IDX_GYRO = slice(6, 9)
 IDX_POS = slice(9, 12)
 IDX_ACC = slice(12, 15)
 #: The states the control enters (columns of L): dVn, dVe, phiN, phiE.
-_CONTROL_STATES = np.array([0, 1, 3, 4])
 #: Navigation states (velocity, tilt, position) and sensor states, as index arrays.
 IDX_NAV = np.array([0, 1, 2, 3, 4, 5, 9, 10, 11])
 IDX_SENSOR = np.array([6, 7, 8, 12, 13, 14])
@@ -352,90 +351,46 @@ def taylor_discretize(
     return Phi, Qd
 
 
-def discrete_control(
-    Phi: np.ndarray,
+def measured_control(
+    x: np.ndarray,
+    P: np.ndarray,
     L: np.ndarray,
+    K_d: np.ndarray,
+    z: np.ndarray,
+    H: np.ndarray,
+    R: np.ndarray,
     dt: float,
-    F: np.ndarray | None = None,
-    application: Literal["spread", "impulse"] = "spread",
-) -> np.ndarray:
-    """Discrete input matrix ``Gamma`` (n, p): the ``L`` that eq. 11 multiplies ``u`` with.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One epoch of damping by a *measured* velocity error (PREDICTION; the navigator runs this).
 
-    ``application="spread"``: ``u`` held over the block and applied continuously (per
-    sample or sub-block, :func:`apply_control`): ``Gamma = int_0^dt exp(F s) ds L``,
-    by its series ``sum_k F^k dt^(k+1)/(k+1)! L`` (to ``dt^7``) when ``F`` is given,
-    else the trapezoid ``(I + Phi)/2 L dt`` (error ``F^2 L dt^3 / 12``).
-    ``application="impulse"``: the whole increment ``u dt`` applied at the start of the
-    block: ``Gamma = Phi L dt`` (exact).
-    """
-    if application == "impulse":
-        return Phi @ L * dt
-    if application != "spread":
-        raise ValueError(f"application must be 'spread' or 'impulse', got {application!r}")
-    if F is None:
-        n = Phi.shape[0]
-        return 0.5 * (np.eye(n) + Phi) @ L * dt
-    term = L * dt
-    G = term.copy()
-    for k in range(2, 8):
-        term = F @ term * (dt / k)
-        G = G + term
-    return G
+    The control comes from a measurement ``z = H x + n``, ``n ~ N(0, R)`` (the odometer's
+    ``V_INS - C_nb [s, 0, 0]'``): ``u = -K_d z``, applied to the INS over ``dt`` as ``L u``
+    (:func:`apply_control`). The error then moves by ``L u dt = -G (H x + n)`` with
+    ``G = L K_d dt``, so with ``A = I - G H``::
 
+        x <- A x,    P <- A P A' + G R G'
 
-def damped_system(
-    Phi: np.ndarray,
-    Qd: np.ndarray,
-    L: np.ndarray,
-    K_u: np.ndarray,
-    H_d: np.ndarray,
-    R_d: np.ndarray,
-    dt: float,
-    meas_states: Any = None,
-    gamma: np.ndarray | None = None,
-    F: np.ndarray | None = None,
-    application: Literal["spread", "impulse"] = "spread",
-) -> tuple[np.ndarray, np.ndarray]:
-    """Transition and noise of the INS damped by a *measured* velocity error (PREDICTION).
-
-    In PREDICTION the control comes from a measurement (odometer):
-    ``d = H_d x + n``, ``n ~ N(0, R_d)``, ``u = -K_d d`` held over the block, with
-    ``K_d = K_u[:, meas_states]`` (the columns of the states the rows of ``d``
-    measure; default the first ``m`` velocity errors, i.e. ``d = [dVn, dVe(, dVd)]``).
-    Then ``x_{k+1} = (Phi - Gamma K_d H_d) x_k - Gamma K_d n_k + w_k``, so
-
-    ``Phi_d = Phi - Gamma K_d H_d`` and ``Qd_d = Qd + Gamma K_d R_d K_d' Gamma'``
-
-    (the discrete form of "propagate with F - L K_d H and add L K_d R K_d' L' to Q").
-    Propagate the *estimate* with ``x <- Phi_d x`` too (the measured ``d`` is spent on
-    the control, not on the estimate).
+    (the estimate follows the damped loop; the measured ``z`` is spent on the control,
+    not on the estimate). This is "propagate with F - L K_d H and add L K_d R K_d' L' to Q"
+    of the damped error model, over one epoch (docs/error-model.md).
 
     Parameters
     ----------
-    Phi, Qd : (n, n) undamped transition and noise over ``dt``
-    L : (n, p) continuous control matrix (:func:`control_matrix`)
-    K_u : (p, n) control gain (:func:`control_gain`)
-    H_d : (m, n), R_d : (m, m) the damping measurement
+    x : (n,), P : (n, n) error state and covariance after the epoch's prediction and updates
+    L : (n, p) control matrix; K_d : (p, m) the control gain's columns of the states ``z`` measures
+    z : (m,), H : (m, n), R : (m, m) the damping measurement
     dt : float [s]
-    meas_states : sequence of m state indices, optional
-    gamma : (n, p), optional
-        The discrete input matrix; default ``discrete_control(Phi, L, dt, F, application)``.
-    F : (n, n), optional   continuous system matrix, for the exact ``Gamma``
-    application : ``"spread"`` (default) or ``"impulse"``, see :func:`discrete_control`
 
     Returns
     -------
-    Phi_d, Qd_d : (n, n)
+    x : (n,), P : (n, n) symmetric, u : (p,) the control to apply
     """
-    m = H_d.shape[0]
-    idx = np.arange(m) if meas_states is None else np.asarray(meas_states, dtype=int)
-    if idx.shape != (m,):
-        raise ValueError(f"meas_states must name {m} states, got {idx.shape}")
-    G = discrete_control(Phi, L, dt, F, application) if gamma is None else gamma
-    GK = G @ K_u[:, idx]
-    Phi_d = Phi - GK @ H_d
-    Qd_d = Qd + GK @ R_d @ GK.T
-    return Phi_d, 0.5 * (Qd_d + Qd_d.T)
+    u = -K_d @ z
+    G = (L @ K_d) * dt
+    A = np.eye(x.shape[0]) - G @ H
+    x = A @ x
+    P = A @ P @ A.T + G @ R @ G.T
+    return x, 0.5 * (P + P.T), u
 
 
 # --------------------------------------------------------------------------------------
@@ -504,16 +459,21 @@ def apply_control(nav: Any, u: Any, dt: float) -> np.ndarray:
 
     ``dV' += u^v`` means the computed velocity moves by ``+u^v dt``:
     ``[vn, ve] += [u_N^v, u_E^v] dt``; ``phi' += u^phi`` means
-    ``dcm_nb <- exp(-[dphi x]) dcm_nb`` with ``dphi = [u_N^phi, u_E^phi, 0] dt``. Call
-    per sample or sub-block (the covariance side assumes :func:`discrete_control`).
+    ``dcm_nb <- exp(-[dphi x]) dcm_nb`` with ``dphi = [u_N^phi, u_E^phi, 0] dt``, i.e. the
+    nav frame rotated by ``-dphi``. The navigator calls this once per epoch with the
+    control of :func:`measured_control` (or of the estimate, with output feedback).
+
+    Returns
+    -------
+    (10,) the controlled state (a new array)
     """
     nav = _nav(nav).copy()
-    u = np.asarray(u, dtype=np.float64)
     nav[3] += u[0] * dt
     nav[4] += u[1] * dt
     dphi = np.array([u[2] * dt, u[3] * dt, 0.0])
-    q = attitude.quat_multiply(attitude.quat_from_rotvec(-dphi), nav[6:10])
-    nav[6:10] = attitude.quat_normalize(q)
+    if dphi.any():
+        q = attitude.quat_multiply(attitude.quat_from_rotvec(-dphi), nav[6:10])
+        nav[6:10] = q / np.linalg.norm(q)
     return nav
 
 
@@ -672,48 +632,9 @@ class Stancic15(ErrorModel):
         Phi, Qd, _ = _k.discretize_taylor(F, Qc, float(dt), self.order)
         return Phi, Qd
 
-    def system_control(
-        self, nav: np.ndarray, f_n: np.ndarray, noise: ImuNoise, dt: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Phi, Qd, Gamma)`` in one compiled pass: :meth:`system` plus the discrete input
-        matrix ``Gamma = int_0^dt exp(F s) ds L`` (15, 4) of a control held over ``dt`` and
-        applied continuously (pass it as ``L`` to the prediction, eq. 11, and to
-        :func:`damped_system` as ``gamma``). ``Gamma = 0`` for a model without control."""
-        F = self._F
-        Qc = self._Qc
-        _k.fill_system(
-            F, Qc, np.ascontiguousarray(nav, dtype=np.float64),
-            np.ascontiguousarray(f_n, dtype=np.float64), self._pack(noise),
-            self.vertical_gain, self.body_frame, self._full,
-        )  # fmt: skip
-        Phi, Qd, S = _k.discretize_taylor(F, Qc, float(dt), max(self.order, 5))
-        if self.discretization == "van_loan":
-            Phi, Qd = van_loan(F, Qc, dt)
-        if not self._controlled:
-            return Phi, Qd, np.zeros((15, 4))
-        # L selects dVn, dVe, phiN, phiE: Gamma = S L is four columns of S
-        return Phi, Qd, np.ascontiguousarray(S[:, _CONTROL_STATES])
-
     def control_matrix(self, nav: np.ndarray) -> np.ndarray:
         """``L`` (15, 4), independent of ``nav``."""
         return control_matrix()
-
-    def control_input(
-        self,
-        nav: np.ndarray,
-        f_n: np.ndarray,
-        noise: ImuNoise,
-        dt: float,
-        application: Literal["spread", "impulse"] = "spread",
-    ) -> np.ndarray:
-        """Discrete input matrix ``Gamma`` (15, 4) over ``dt`` (:func:`discrete_control`, exact
-        series from this model's ``F``): pass it as ``L`` to the prediction (eq. 11)."""
-        if application == "impulse":
-            Phi, _ = self.system(nav, f_n, noise, dt)
-            return discrete_control(Phi, self.control_matrix(nav), dt, None, "impulse")
-        if application != "spread":
-            raise ValueError(f"application must be 'spread' or 'impulse', got {application!r}")
-        return self.system_control(nav, f_n, noise, dt)[2]
 
     def control_gain(self, k1_per_s: float, k2_per_m: float) -> np.ndarray:
         """``K_u`` (4, 15), ``u = -K_u x`` (stable signs, :func:`control_gain`)."""
@@ -759,6 +680,62 @@ class Stancic15(ErrorModel):
         x[6:9] = 0.0
         x[12:15] = 0.0
         return x, np.array(P, dtype=np.float64)
+
+
+    def kernels(self, noise: ImuNoise) -> ErrorModelKernels:
+        """The compiled per-epoch path: one ``fill_system`` + Taylor call for ``(Phi, Qd)``, the
+        compiled eqs. 14-15 and, with body-frame sensor states, a compiled reset.
+
+        Falls back to the ABC's default (the methods) piece by piece where a subclass
+        overrides a method, or where the discretization is Van Loan.
+        """
+        base = ErrorModel.kernels(self, noise)
+        cls = type(self)
+        own = Stancic15  # Conventional15 changes only class flags, never these methods
+        system = base.system
+        if self.discretization == "taylor" and cls.system is own.system:
+            F, Qc, pack = self._F, self._Qc, self._pack(noise)
+            vg, body, full, order = self.vertical_gain, self.body_frame, self._full, self.order
+            fill, taylor = _k.fill_system, _k.discretize_taylor
+
+            def system(nav: np.ndarray, f_n: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+                fill(F, Qc, nav, f_n, pack, vg, body, full)
+                Phi, Qd, _ = taylor(F, Qc, dt, order)
+                return Phi, Qd
+
+        if cls.correct is not own.correct:
+            return ErrorModelKernels(
+                system, base.correct, base.sensor_errors, base.feedback, base.move_sensor_errors
+            )
+        correct_nav = _k.correct_nav
+        feedback = base.feedback
+        if (
+            self.body_frame
+            and cls.sensor_errors is own.sensor_errors
+            and cls.reset_sensor_states is own.reset_sensor_states
+        ):
+            reset_states = _nk.reset_core_states
+
+            def feedback(
+                nav: np.ndarray, x: np.ndarray, P: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                nav = correct_nav(nav, x)
+                reset_states(x, gyro_cal, acc_cal)  # nav states zeroed, sensor states moved and zeroed
+                return nav, x, P
+
+        else:
+            move = base.move_sensor_errors
+            nav_idx = IDX_NAV
+
+            def feedback(
+                nav: np.ndarray, x: np.ndarray, P: np.ndarray, gyro_cal: np.ndarray, acc_cal: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                nav = correct_nav(nav, x)
+                x[nav_idx] = 0.0
+                x, P = move(nav, x, P, gyro_cal, acc_cal)
+                return nav, x, P
+
+        return ErrorModelKernels(system, correct_nav, base.sensor_errors, feedback, base.move_sensor_errors)
 
 
 class Conventional15(Stancic15):

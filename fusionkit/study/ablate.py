@@ -73,7 +73,7 @@ __all__ = [
 
 Runner = Callable[..., Mapping[str, Any]]
 #: A runner: a callable ``(data, base_dir, out_dir=None) -> report``, a ``"module:function"``
-#: string, or ``None`` for :func:`fusionkit.engine.pipeline.run_data`.
+#: string, or ``None`` for :func:`fusionkit.engine.run.run_data`.
 RunnerSpec = Runner | str | None
 
 #: Keys of an ablation file.
@@ -561,7 +561,7 @@ def plan_runs(
 
 def _get_runner(spec: RunnerSpec) -> Runner:
     if spec is None:
-        from fusionkit.engine.pipeline import run_data
+        from fusionkit.engine.run import run_data
 
         return run_data
     if isinstance(spec, str):
@@ -598,9 +598,9 @@ def _warm(runner_spec: RunnerSpec) -> None:
     try:
         _get_runner(runner_spec)
         if runner_spec is None:
-            import fusionkit.engine.pipeline as pipeline
+            import fusionkit.engine.run as engine_run
 
-            warm = getattr(pipeline, "warmup", None)
+            warm = getattr(engine_run, "warmup", None)
             if callable(warm):
                 warm()
     except Exception:  # noqa: BLE001, S110 - a broken import shows up as each run's error
@@ -935,7 +935,7 @@ def execute_runs(
         Worker processes; default all cores.
     runner : callable or "module:function", optional
         The run function ``(data, base_dir, out_dir=None) -> report``;
-        default :func:`fusionkit.engine.pipeline.run_data`. Must be picklable (module level).
+        default :func:`fusionkit.engine.run.run_data`. Must be picklable (module level).
     progress : text stream, optional
         Where the progress line goes (``None``: silent).
     retry_failed : bool
@@ -1368,7 +1368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[])
     p.add_argument(
-        "--runner", default=None, help="module:function used instead of fusionkit.engine.pipeline.run_data"
+        "--runner", default=None, help="module:function used instead of fusionkit.engine.run.run_data"
     )
     p.add_argument(
         "--retry-failed", action="store_true", help="run again the runs cached as failed"

@@ -183,7 +183,8 @@ class RunData:
 
     def _inputs_via_pipeline(self) -> None:
         from fusionkit.config.loader import load_config_data
-        from fusionkit.engine.pipeline import assemble, load_inputs
+        from fusionkit.engine.assembly import assemble
+        from fusionkit.engine.inputs import load_inputs
 
         loaded = load_config_data(self.resolved, self.dir, source=str(self.dir / "resolved.yaml"))
         asm = assemble(loaded.model, loaded.registry, self.dir)

@@ -128,7 +128,7 @@ class TwoStage(Alignment):
                 )
             sel = (mag.t >= imu.t[0]) & (mag.t <= t_end)
             m = mag.columns["mag_uT"][sel] if sel.any() else mag.columns["mag_uT"][:10]
-            from fusionkit_builtins.aiding import mag_heading
+            from fusionkit_builtins.aiding.magnetometer import mag_heading
 
             yaw = mag_heading(np.nanmean(m, axis=0), roll, pitch, declination_rad)
         elif heading == "config":
@@ -158,7 +158,16 @@ class TwoStage(Alignment):
             gyro_bias = w - (w_ie_b if heading != "gnss_course" else 0.0)
         nav = np.array([lat, lon, h, 0.0, 0.0, 0.0, *q])
         tilt = math.radians(self.p.tilt_std_deg)
-        return AlignmentResult(nav, t_end, gyro_bias, np.zeros(3), np.array([tilt, tilt, yaw_std]), info)
+        return AlignmentResult(
+            nav,
+            t_end,
+            gyro_bias,
+            np.zeros(3),
+            np.array([tilt, tilt, yaw_std]),
+            info,
+            heading_pending=heading == "gnss_course",
+            course_min_speed_mps=self.p.course_min_speed_mps if heading == "gnss_course" else 3.0,
+        )
 
 
 @hookimpl

@@ -34,7 +34,7 @@ def test_pipeline_alias_exposes_the_run_functions():
     sys.modules.pop("fusionkit.pipeline", None)
     with pytest.warns(DeprecationWarning):
         pipeline = importlib.import_module("fusionkit.pipeline")
-    from fusionkit.engine.pipeline import run_config
+    from fusionkit.engine.run import run_config
 
     assert pipeline.run_config is run_config
     sys.modules.pop("fusionkit.pipeline", None)

@@ -1,6 +1,6 @@
 """Fake run functions for the ablation-engine tests (module level, so they pickle).
 
-``fake_runner`` stands in for :func:`fusionkit.engine.pipeline.run_data`: it builds a
+``fake_runner`` stands in for :func:`fusionkit.engine.run.run_data`: it builds a
 straight 10 m/s northbound reference and an estimate whose error grows linearly
 inside each outage window, scores it with :func:`fusionkit.eval.metrics.evaluate`
 and returns a report like the pipeline's. The error scale depends on the seed

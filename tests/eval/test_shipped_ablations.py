@@ -88,7 +88,7 @@ def test_paper_table3_is_table_iii():
 def test_smoke_ablation_runs_the_pipeline(tmp_path):
     path = ROOT / "configs" / "ablations" / "smoke.yaml"
     _need_bases(path)
-    pytest.importorskip("fusionkit.engine.pipeline")
+    pytest.importorskip("fusionkit.engine.run")
     rc = cmd_ablate(path, tmp_path / "smoke", workers=2, progress=False)
     summary = json.loads((tmp_path / "smoke" / "summary.json").read_text())
     assert rc == 0, summary["failed"]

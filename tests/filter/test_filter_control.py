@@ -113,7 +113,8 @@ def test_eq7_is_the_steady_state_tilt_of_the_damped_loop():
     dt = 1.0
     Phi, _ = m.system(nav, [0.0, 0.0, -g], noise, dt)
     L = em.control_matrix()
-    G = em.discrete_control(Phi, L, dt)
+    # the loop the navigator runs each epoch: predict (Phi), then the control u = -K x held over dt
+    G = L * dt
     eps = np.radians(9e-3)  # Table I's x drift read as 9e-3 deg/s
     xi = 0.73
     w0 = 0.011
@@ -122,7 +123,7 @@ def test_eq7_is_the_steady_state_tilt_of_the_damped_loop():
     x = np.zeros(15)
     x[7] = eps  # wdrE (constant: beta = 0)
     for _ in range(3000):
-        x = (Phi - G @ K) @ x
+        x = (np.eye(15) - G @ K) @ (Phi @ x)
     r_m, r_p = earth.radii(nav[0])
     R = np.sqrt(r_m * r_p)
     phi_ss = damping.steady_state_tilt(k1, k2, eps, g, R)
@@ -147,11 +148,11 @@ def test_damped_velocity_error_decays_at_xi_w0(k2):
     m = em.Stancic15(vertical_gain=3.0)
     noise = imu_noise(beta=(0.0, 0.0, 0.0))
     Phi, _ = m.system(nav, [0.0, 0.0, -g], noise, 1.0)
-    G = em.discrete_control(Phi, em.control_matrix(), 1.0)
+    G = em.control_matrix() * 1.0  # the navigator's epoch: predict, then apply u = -K x for 1 s
     K = em.control_gain(K1, k2)
     x = np.zeros(15)
     x[0] = 1.0
-    A = Phi - G @ K
+    A = (np.eye(15) - G @ K) @ Phi
     for _ in range(600):
         x = A @ x
     roots = damping.closed_loop_eigenvalues(K1, k2, g)

@@ -179,3 +179,38 @@ def test_initial_covariance_matches_monte_carlo_of_euler_errors():
     np.testing.assert_allclose(np.diag(P[6:9, 6:9]), n.gyro_bias_std**2 + n.gyro_gm_std**2)
     np.testing.assert_allclose(np.diag(P[12:15, 12:15]), n.acc_bias_std**2)
     assert np.all(np.linalg.eigvalsh(P) > 0)
+
+
+def test_measured_control_is_the_covariance_of_the_damped_error():
+    """PREDICTION damping: d = H x + n, u = -K_d d applied for dt. The true error after the epoch
+    is x + L u dt; measured_control's (x, P) must be its mean and covariance (Monte Carlo)."""
+    rng = np.random.default_rng(11)
+    n = 15
+    A = rng.standard_normal((n, n)) * 0.1
+    P0 = A @ A.T + np.diag(rng.uniform(0.01, 0.2, n))
+    x_hat = rng.standard_normal(n) * 0.05
+    L = em.control_matrix()
+    K_d = em.control_gain(0.1116, 3.67e-4)[:, [0, 1]]
+    H = np.zeros((2, n))
+    H[0, 0] = H[1, 1] = 1.0
+    H[:, 3:6] = [[0.0, 0.2, 0.5], [-0.2, 0.0, -9.0]]  # the odometer's tilt/heading coupling
+    R = np.array([[0.04, 0.01], [0.01, 0.02]])
+    dt = 0.9
+    x_new, P_new, u = em.measured_control(x_hat, P0, L, K_d, H @ x_hat, H, R, dt)
+    np.testing.assert_allclose(u, -K_d @ (H @ x_hat))
+    N = 200_000
+    x_true = x_hat + rng.multivariate_normal(np.zeros(n), P0, N)
+    noise = rng.multivariate_normal(np.zeros(2), R, N)
+    d = x_true @ H.T + noise  # what the odometer measures, run by run
+    after = x_true - (d @ K_d.T) @ L.T * dt  # + L u dt with u = -K_d d
+    err = after - x_new  # the estimate's error
+    np.testing.assert_allclose(err.mean(axis=0), 0.0, atol=5 * np.sqrt(np.diag(P_new) / N).max())
+    cov = np.cov(err.T)
+    scale = np.sqrt(np.outer(np.diag(P_new), np.diag(P_new)))
+    assert np.max(np.abs(cov - P_new) / scale) < 0.02
+    assert np.allclose(P_new, P_new.T)
+    # without gain nothing moves
+    x0, P1, u0 = em.measured_control(x_hat, P0, L, 0 * K_d, H @ x_hat, H, R, dt)
+    np.testing.assert_array_equal(x0, x_hat)
+    np.testing.assert_allclose(P1, P0)
+    assert not u0.any()

@@ -1,6 +1,6 @@
 """Helpers of the navigator tests: run a config, read its run directory, score it against truth.
 
-Everything here uses the public surface: :func:`fusionkit.engine.pipeline.run_config`, the files a run
+Everything here uses the public surface: :func:`fusionkit.engine.run.run_config`, the files a run
 directory holds (CONTRACTS.md) and the simulator's truth
 (:func:`fusionkit.sim.simulate.simulate_from_config`; the reference does not depend on the seed).
 """
@@ -42,7 +42,7 @@ TRAJECTORY_COLUMNS = [
 
 def run(config: Path | str, out_dir: Path | None, *overrides: str) -> dict[str, Any]:
     """``fusionkit run CONFIG --out DIR --set ...`` in-process; returns report.json's content."""
-    from fusionkit.engine.pipeline import run_config
+    from fusionkit.engine.run import run_config
 
     return run_config(Path(config), list(overrides), out_dir)
 

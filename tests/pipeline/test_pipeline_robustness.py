@@ -24,7 +24,7 @@ from fk_pipeline_helpers import (
     run,
 )
 
-import fusionkit.engine.pipeline as pipeline
+import fusionkit.engine.run as pipeline
 from fusionkit.cli.main import main
 
 DURATION_S = 240.0  # alignment (180 s) and a minute of driving

@@ -59,7 +59,7 @@ def test_noise_comes_from_the_spec_model(fk_noise):
 def test_build_context(fk_build_context, tmp_path):
     assert fk_build_context.base_dir == tmp_path
     assert float(fk_build_context.sensors.gps.pos_std_m) == 2.0
-    assert fk_build_context.options["min_sats"] == 4
+    assert fk_build_context.min_sats == 4
 
 
 def test_fk_registry_install_makes_load_config_see_the_plugins(fk_registry, tmp_path):
@@ -435,5 +435,21 @@ def test_a_reader_asked_for_a_stream_it_does_not_carry(gps_csv):
 
 
 def test_build_context_defaults_give_components_what_they_need():
+    ctx = build_context(lever_arm_m=[0.1, 0.0, -0.5], stream="gps")
+    assert ctx.lever_arm_m == (0.1, 0.0, -0.5) and ctx.stream == "gps" and ctx.min_sats == 4
+    # a plugin sees no outage schedule: withheld fixes never reach it
+    assert not hasattr(ctx, "outages")
+
+
+def test_the_old_options_dict_still_reads_but_warns():
     ctx = build_context(lever_arm_m=(0.1, 0.0, -0.5))
-    assert ctx.options["lever_arm_m"] == (0.1, 0.0, -0.5) and ctx.options["outages"] == []
+    with pytest.warns(DeprecationWarning, match="BuildContext.options is deprecated"):
+        assert ctx.options["lever_arm_m"] == (0.1, 0.0, -0.5)
+
+
+def test_the_old_mapping_access_to_the_epoch_context_still_reads_but_warns(fk_nav_state):
+    ctx = aiding_context(fk_nav_state, mode="PRED", t=12.5)
+    with pytest.warns(DeprecationWarning, match=r'EpochContext\["mode"\] is deprecated'):
+        assert ctx["mode"] == "PRED"
+    with pytest.warns(DeprecationWarning):
+        assert ctx.get("t") == 12.5

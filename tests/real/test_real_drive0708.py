@@ -17,7 +17,9 @@ import pytest
 from fusionkit_builtins.readers import RtklibPosParams, RtklibPosReader
 
 from fusionkit.config.loader import load_config
-from fusionkit.engine.pipeline import assemble, load_inputs, run_config
+from fusionkit.engine.assembly import assemble
+from fusionkit.engine.inputs import load_inputs
+from fusionkit.engine.run import run_config
 from fusionkit.eval.protocols import DRIVE_0708_15S, DRIVE_0708_30S, resolve_outages
 from fusionkit.nav import earth
 from fusionkit.plugin import StreamData

@@ -19,10 +19,18 @@ fixed the height from GPS).
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
-from fusionkit.plugin import AidingSource, BuildContext, ErrorModel, Measurement, Params, StreamData
+from fusionkit.plugin import (
+    AidingSource,
+    BuildContext,
+    EpochContext,
+    ErrorModel,
+    Measurement,
+    Params,
+    StreamData,
+)
 from pydantic import Field
 
 __all__ = ["ConstantHeight", "ConstantHeightParams"]
@@ -74,7 +82,7 @@ class ConstantHeight(AidingSource):
             cached = self._dh_index = (id(model), model.index("dh"))
         return cached[1]
 
-    def measure(self, k: int, nav: np.ndarray, model: ErrorModel, ctx: dict[str, Any]) -> Measurement | None:
+    def measure(self, k: int, nav: np.ndarray, model: ErrorModel, ctx: EpochContext) -> Measurement | None:
         """The height measurement at this filter epoch, or None outside ``modes`` or above ``max_speed_mps``.
 
         Parameters
@@ -82,9 +90,9 @@ class ConstantHeight(AidingSource):
         k : int                ignored (a pseudo-measurement is asked at every filter epoch)
         nav : ndarray (10,)    INS state; ``nav[2]`` is its ellipsoidal height [m]
         model : ErrorModel     must have a state named ``dh`` [m]
-        ctx : dict             ``mode`` (``FINE``/``NAV``/``PRED``) and ``t`` [s] are used
+        ctx : EpochContext     ``mode`` (``FINE``/``NAV``/``PRED``) and ``t`` [s] are used
         """
-        if ctx.get("mode") not in self.p.modes:
+        if ctx.mode not in self.p.modes:
             return None
         h_ins = float(nav[2])
         if self.h_ref is None:
@@ -97,5 +105,5 @@ class ConstantHeight(AidingSource):
         H[0, self._index(model)] = 1.0
         self.counts["applied"] = self.counts.get("applied", 0) + 1
         return Measurement(
-            np.array([h_ins - self.h_ref]), H, np.array([[self.var_m2]]), "constant_height", float(ctx["t"])
+            np.array([h_ins - self.h_ref]), H, np.array([[self.var_m2]]), "constant_height", float(ctx.t)
         )
