@@ -78,8 +78,10 @@ __all__ = [
     "DampingPolicy",
     "Alignment",
     "njit",
+    "kernels",
 ]
 
+from fusionkit import kernels  # noqa: E402 - the public compiled kernels (fusionkit.kernels)
 from fusionkit._jit import njit  # noqa: E402 - optional compiled kernels for plugins (lazy numba)
 
 #: Marker for hook implementations in plugins (``@hookimpl``).

@@ -1,0 +1,42 @@
+"""The public compiled kernels: what a plugin may call from its own ``@njit`` code or per epoch.
+
+These are the kernels fusionkit's own builtins use. They are numba dispatchers (compiled on
+first call, cached per user) or, with ``FUSIONKIT_JIT=0``, the same source as plain
+Python. Plugins import them from here or as ``fusionkit.plugin.kernels``; ``fusionkit._jit``
+is private. Every array is float64 and C-contiguous; shapes and units are in each kernel's
+docstring. The 15-state layout of the system kernels is that of :mod:`fusionkit.nav.errormodel`
+(``dVn dVe dVd phiN phiE phiD wdrN wdrE wdrD dlat dlon dh BN BE BD``).
+
+Error-state system (eq. 9)
+    ``fill_system(F, Qc, nav, f_n, noise_pack, vertical_gain, body_frame, full)``: the
+    continuous ``F`` and ``Qc`` (15, 15), in place.
+    ``discretize_taylor(F, Qc, dt, order) -> (Phi, Qd, S)``: Taylor series of the transition,
+    process noise and input integral.
+Filter
+    ``epoch_step(x, P, Phi, Qd, L, u, z, H, R, gate) -> (x, P, shock, accepted)``: predict,
+    gate (eq. 12) and Joseph-form update in one call.
+    ``correct_nav(nav, x) -> nav``: eqs. 14-15 and the tilt reset (a new (10,)).
+Navigation loop
+    ``dcm_from_quat1(q) -> dcm_nb`` (3, 3); ``compensate_increments(...)``, ``epoch_prep(...)``,
+    ``reset_core_states(x, gyro_cal, acc_cal)`` (the 15-state reset feedback, in place).
+Mechanization
+    ``propagate_kernel(...)``: the dual-rate quaternion strapdown of eqs. 1-6.
+"""
+
+from __future__ import annotations
+
+from fusionkit._jit.kalman import correct_nav, discretize_taylor, epoch_step, fill_system
+from fusionkit._jit.navigator import compensate_increments, dcm_from_quat1, epoch_prep, reset_core_states
+from fusionkit._jit.strapdown import propagate_kernel
+
+__all__ = [
+    "fill_system",
+    "discretize_taylor",
+    "epoch_step",
+    "correct_nav",
+    "dcm_from_quat1",
+    "compensate_increments",
+    "epoch_prep",
+    "reset_core_states",
+    "propagate_kernel",
+]
