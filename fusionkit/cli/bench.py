@@ -44,7 +44,7 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
     from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter
     from fusionkit.engine.run import outage_windows
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]  # the repository (configs/bench.yaml)
     cfg_path = root / "configs" / "bench.yaml"
 
     def prepared(sets: list[str]) -> tuple[Any, Any, Any]:

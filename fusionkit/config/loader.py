@@ -183,6 +183,24 @@ def _slot_union(registry: Registry, slot: str, tag: str = "name") -> Any:
     return _union(list(_slot_members(registry, slot, tag).values()), tag)
 
 
+def streams_of(registry: Registry) -> list[str]:
+    """The input streams a config may name: fusionkit's (:data:`~fusionkit.plugin.STREAMS`), then
+    every further stream a registered reader declares in its ``streams`` (sorted)."""
+    extra: set[str] = set()
+    for spec, _provider in registry.specs("reader"):
+        extra.update(s for s in getattr(spec.factory, "streams", ()) if s not in STREAMS)
+    return [*STREAMS, *sorted(extra)]
+
+
+def _readers_of(registry: Registry, stream: str) -> list[str]:
+    names = []
+    for spec, _provider in registry.specs("reader"):
+        carried = getattr(spec.factory, "streams", None)
+        if carried is None or stream in carried:
+            names.append(spec.name)
+    return names
+
+
 def _stream_union(registry: Registry, stream: str) -> Any:
     members = []
     for spec, provider in registry.specs("reader"):
@@ -216,7 +234,7 @@ def config_model(registry: Registry) -> type[BaseModel]:
         return cached
 
     stream_fields: dict[str, Any] = {}
-    for stream in STREAMS:
+    for stream in streams_of(registry):
         union = _stream_union(registry, stream)
         if union is not None:
             stream_fields[stream] = (union | None, Field(None, description=f"the {stream} stream"))
@@ -292,10 +310,16 @@ def _prepare(data: Any, registry: Registry | None = None) -> Any:
     data = copy.deepcopy(data)
     inputs = data.get("inputs")
     if isinstance(inputs, dict):
-        for stream in STREAMS:
-            entry = inputs.get(stream)
-            if isinstance(entry, dict):
+        for stream, entry in inputs.items():
+            if not isinstance(entry, dict) or stream == "simulate":
+                continue
+            if stream in STREAMS or registry is None:
                 entry.setdefault("format", DEFAULT_FORMAT)
+            else:
+                # a plugin's stream: its reader is the default when exactly one carries it
+                readers = _readers_of(registry, stream)
+                if len(readers) == 1:
+                    entry.setdefault("format", readers[0])
     pipeline = data.get("pipeline")
     if isinstance(pipeline, dict):
         for slot, default in SLOT_DEFAULTS.items():
@@ -341,7 +365,7 @@ def _check_names(data: dict[str, Any], doc: Document, registry: Registry) -> Non
                 check("aiding", ("pipeline", "aiding", key), entry)
     inputs = data.get("inputs")
     if isinstance(inputs, dict):
-        for stream in STREAMS:
+        for stream in streams_of(registry):
             check("reader", ("inputs", stream), inputs.get(stream), tag="format")
     if problems:
         raise InputError("\n".join(problems))

@@ -11,7 +11,9 @@ from fusionkit.plugin import ComponentSpec, hookimpl
 
 @hookimpl
 def fusionkit_register_components() -> list[ComponentSpec]:
-    """The two components of this package: ``aiding/constant_height``, ``damping/constant_gain``."""
+    """The components of this package: ``aiding/constant_height``, ``damping/constant_gain``, and a
+    barometer (a new input stream): ``reader/baro_csv`` and ``aiding/barometer``."""
+    from fusionkit_baro.barometer import BaroCsv, BaroCsvParams, Barometer, BarometerParams
     from fusionkit_baro.damping import ConstantGain, ConstantGainParams
     from fusionkit_baro.height import ConstantHeight, ConstantHeightParams
 
@@ -29,5 +31,13 @@ def fusionkit_register_components() -> list[ComponentSpec]:
             ConstantGainParams,
             ConstantGain,
             "constant k1/k2 control-signal gains in every regime (eq. 10)",
+        ),
+        ComponentSpec("reader", "baro_csv", BaroCsvParams, BaroCsv, "barometer CSV (t,alt_m): the baro stream"),
+        ComponentSpec(
+            "aiding",
+            "barometer",
+            BarometerParams,
+            Barometer,
+            "barometric altitude of the baro stream as a height measurement (datum learnt in NAV)",
         ),
     ]
