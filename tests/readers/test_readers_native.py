@@ -7,10 +7,10 @@ from pathlib import Path
 import fusionkit_builtins.readers as readers
 import numpy as np
 import pytest
-from fusionkit_builtins.readers import NATIVE_COLUMNS, CsvParams, FusionkitCsvReader
+from fusionkit_builtins.readers import CsvParams, FusionkitCsvReader
 
 from fusionkit.errors import InputError
-from fusionkit.io.csvio import write_csv
+from fusionkit.io.csvio import NATIVE_COLUMNS, write_csv
 from fusionkit.testing import check_plugin, check_reader
 
 RNG = np.random.default_rng(7)
