@@ -211,20 +211,14 @@ def counts_delta(bad: BadLines, before: dict[str, int]) -> dict[str, int]:
 
 
 def join_blocks(blocks: list[StreamData], stream: str, source: str) -> StreamData:
-    """One StreamData from consecutive blocks (counts summed, meta merged)."""
+    """One StreamData from a reader's consecutive blocks (:meth:`StreamData.concat`).
+
+    No blocks at all is an input error (``StreamData.concat`` would raise ValueError);
+    ``stream`` and ``source`` name it. The blocks carry the same stream and source.
+    """
     if not blocks:
         raise InputError(f"{source}:1: no data, expected samples of the {stream} stream")
-    counts: dict[str, int] = {}
-    meta: dict[str, Any] = {}
-    for b in blocks:
-        for k, v in b.counts.items():
-            counts[k] = counts.get(k, 0) + v
-        meta.update(b.meta)
-    if len(blocks) == 1:
-        b = blocks[0]
-        return StreamData(stream, b.t, b.columns, source, counts, meta)
-    cols = {k: np.concatenate([b.columns[k] for b in blocks]) for k in blocks[0].columns}
-    return StreamData(stream, np.concatenate([b.t for b in blocks]), cols, source, counts, meta)
+    return StreamData.concat(blocks)
 
 
 def range_mask(
