@@ -17,6 +17,7 @@ from fusionkit_builtins.readers import (
 
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
+from fusionkit.nav import earth
 from fusionkit.testing import check_reader
 
 HERE = Path(__file__).resolve().parent
@@ -122,32 +123,14 @@ def test_pos_week_tow_utc_and_dms_variants(tmp_path: Path) -> None:
     assert d.meta["position"] == "llh_dms"
 
 
-def _llh_to_ecef(lat: np.ndarray, lon: np.ndarray, h: np.ndarray) -> np.ndarray:
-    a, f = 6378137.0, 1 / 298.257223563
-    e2 = f * (2 - f)
-    n = a / np.sqrt(1 - e2 * np.sin(lat) ** 2)
-    return np.column_stack(
-        [
-            (n + h) * np.cos(lat) * np.cos(lon),
-            (n + h) * np.cos(lat) * np.sin(lon),
-            (n * (1 - e2) + h) * np.sin(lat),
-        ]
-    )
-
-
-def _c_ne(lat: float, lon: float) -> np.ndarray:
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    return np.array([[-sl * co, -sl * so, cl], [-so, co, 0.0], [-cl * co, -cl * so, -sl]])
-
-
 def test_pos_ecef_variant_matches_llh(tmp_path: Path) -> None:
     _, rows = _excerpt_rows()
     ref = _pos().read(EXCERPT, "gps")
     lat, lon, h = ref.columns["lat_rad"], ref.columns["lon_rad"], ref.columns["h_m"]
-    xyz = _llh_to_ecef(lat, lon, h)
+    xyz = earth.lla_to_ecef(lat, lon, h)
     out = []
     for k, r in enumerate(rows):
-        C = _c_ne(lat[k], lon[k])
+        C = earth.dcm_ecef_to_ned(lat[k], lon[k])
         P = C.T @ ref.columns["pos_cov_m2"][k] @ C
         V = C.T @ ref.columns["vel_cov_m2ps2"][k] @ C
         v = C.T @ ref.columns["vel_n_mps"][k]

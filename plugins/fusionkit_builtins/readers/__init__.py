@@ -36,12 +36,7 @@ from fusionkit_builtins.readers.generic_csv import (
 )
 from fusionkit_builtins.readers.kfgins import KfGinsParams, KfGinsReader
 from fusionkit_builtins.readers.nmea import GGA_TO_Q, RMC_MODE_TO_Q, NmeaParams, NmeaReader
-from fusionkit_builtins.readers.rtklib_imu import (
-    RtklibImuParams,
-    RtklibImuReader,
-    TimeTags,
-    read_time_tags,
-)
+from fusionkit_builtins.readers.rtklib_imu import RtklibImuParams, RtklibImuReader, TimeTags, read_time_tags
 from fusionkit_builtins.readers.rtklib_pos import RtklibPosParams, RtklibPosReader
 
 __all__ = [

@@ -18,15 +18,8 @@ from pydantic import Field
 from fusionkit.constants import G0
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import (
-    BadLines,
-)
-from fusionkit.plugin import (
-    BuildContext,
-    Params,
-    Reader,
-    StreamData,
-)
+from fusionkit.io.csvio import BadLines
+from fusionkit.plugin import BuildContext, Params, Reader, StreamData
 
 __all__ = [
     "BadLineOptions",

@@ -10,18 +10,8 @@ import numpy as np
 from pydantic import Field
 
 from fusionkit.errors import InputError
-from fusionkit.io.csvio import (
-    NATIVE_COLUMNS,
-    BadLines,
-    header_columns,
-    iter_numeric_csv,
-    read_header,
-)
-from fusionkit.plugin import (
-    STREAMS,
-    Params,
-    StreamData,
-)
+from fusionkit.io.csvio import NATIVE_COLUMNS, BadLines, header_columns, iter_numeric_csv, read_header
+from fusionkit.plugin import STREAMS, Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
     BaseReader,

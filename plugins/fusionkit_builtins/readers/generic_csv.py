@@ -13,15 +13,8 @@ from pydantic import Field, model_validator
 
 from fusionkit.constants import G0
 from fusionkit.errors import InputError
-from fusionkit.io.csvio import (
-    BadLines,
-    iter_numeric_csv,
-)
-from fusionkit.plugin import (
-    STREAMS,
-    Params,
-    StreamData,
-)
+from fusionkit.io.csvio import BadLines, iter_numeric_csv
+from fusionkit.plugin import STREAMS, Params, StreamData
 from fusionkit_builtins.readers.common import (
     ACC_RATE_UNITS,
     ENU_TO_NED,

@@ -11,14 +11,8 @@ from pydantic import Field, model_validator
 
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import (
-    BadLines,
-    iter_numeric_csv,
-)
-from fusionkit.plugin import (
-    Params,
-    StreamData,
-)
+from fusionkit.io.csvio import BadLines, iter_numeric_csv
+from fusionkit.plugin import Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
     BaseReader,

@@ -12,20 +12,9 @@ from pydantic import Field, field_validator
 
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import (
-    BadLines,
-    check_increasing,
-)
-from fusionkit.plugin import (
-    Params,
-    StreamData,
-)
-from fusionkit_builtins.readers.common import (
-    BadLineOptions,
-    BaseReader,
-    GpsTimeOptions,
-    TimeMapper,
-)
+from fusionkit.io.csvio import BadLines, check_increasing
+from fusionkit.plugin import Params, StreamData
+from fusionkit_builtins.readers.common import BadLineOptions, BaseReader, GpsTimeOptions, TimeMapper
 
 #: One knot [m/s].
 _KNOT_MPS = 1852.0 / 3600.0

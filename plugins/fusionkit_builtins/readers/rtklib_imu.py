@@ -14,14 +14,8 @@ from pydantic import Field
 
 from fusionkit.constants import G0
 from fusionkit.errors import InputError
-from fusionkit.io.csvio import (
-    BadLines,
-    iter_numeric_csv,
-)
-from fusionkit.plugin import (
-    Params,
-    StreamData,
-)
+from fusionkit.io.csvio import BadLines, iter_numeric_csv
+from fusionkit.plugin import Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
     BaseReader,

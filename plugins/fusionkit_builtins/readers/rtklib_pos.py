@@ -9,18 +9,11 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field
 
-from fusionkit.constants import A_WGS84, E2_WGS84
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import (
-    BadLines,
-    check_increasing,
-    iter_numeric_csv,
-)
-from fusionkit.plugin import (
-    Params,
-    StreamData,
-)
+from fusionkit.io.csvio import BadLines, check_increasing, iter_numeric_csv
+from fusionkit.nav import earth
+from fusionkit.plugin import Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
     BaseReader,
@@ -74,33 +67,6 @@ _POS_DEFAULT_VEL = [
 def _sq(x: np.ndarray) -> np.ndarray:
     """RTKLIB's signed square-root covariances back to covariances."""
     return np.sign(x) * x * x
-
-
-def _ecef_to_llh(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ECEF (N, 3) [m] -> geodetic lat, lon [rad], h [m] (WGS-84, iterative)."""
-    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    r2 = x * x + y * y
-    lon = np.arctan2(y, x)
-    zk = z.copy()
-    for _ in range(10):
-        s = zk / np.sqrt(r2 + zk * zk)
-        v = A_WGS84 / np.sqrt(1.0 - E2_WGS84 * s * s)
-        zk = z + v * E2_WGS84 * s
-    lat = np.arctan2(zk, np.sqrt(r2))
-    s = np.sin(lat)
-    v = A_WGS84 / np.sqrt(1.0 - E2_WGS84 * s * s)
-    h = np.sqrt(r2 + zk * zk) - v
-    return lat, lon, h
-
-
-def _dcm_ne(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotation ECEF -> NED: ``v_n = C @ v_e``."""
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    c = np.empty(lat.shape + (3, 3))
-    c[..., 0, :] = np.stack([-sl * co, -sl * so, cl], axis=-1)
-    c[..., 1, :] = np.stack([-so, co, np.zeros_like(lat)], axis=-1)
-    c[..., 2, :] = np.stack([-cl * co, -cl * so, -sl], axis=-1)
-    return c
 
 
 def _cov_from_sd(sd: np.ndarray) -> np.ndarray:
@@ -252,7 +218,7 @@ class RtklibPosReader(BaseReader):
 
         if ecef:
             xyz = np.column_stack([col("x-ecef"), col("y-ecef"), col("z-ecef")])
-            lat, lon, h = _ecef_to_llh(xyz)
+            lat, lon, h = earth.ecef_to_lla(xyz)
         elif dms:
 
             def ang(prefix: str) -> np.ndarray:
@@ -272,7 +238,7 @@ class RtklibPosReader(BaseReader):
         keep &= q_ok
         n = d.shape[0]
         if ecef:
-            C = _dcm_ne(lat, lon)
+            C = earth.dcm_ecef_to_ned(lat, lon)
             names_sd = ["sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx"]
             cov_e = _cov_from_sd(np.column_stack([col(k) for k in names_sd]))
             pos_cov = C @ cov_e @ np.swapaxes(C, 1, 2)
