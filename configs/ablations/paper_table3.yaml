@@ -2,7 +2,7 @@
 #
 # The paper: N/E position and velocity RMS errors over two 20 s GPS outages, [285, 305] s
 # (manoeuvring) and [418, 438] s (near-constant velocity), for k1 = 20.5 and k2 = 12.35 / 10.35.
-# Read as k1 in 1e-3 1/s and k2 in 1e-6 1/m (paper-notes, "Table III's gains"):
+# Read as k1 in 1e-3 1/s and k2 in 1e-6 1/m (docs/paper-errata.md, item 13):
 # k1 = 0.0205 1/s, k2 = 12.35e-6 / 10.35e-6 1/m (w0 = 11.0 / 10.1 mrad/s, xi = 0.93 / 1.02).
 # Both outages are in every run and scored separately (window 0 and 1) and pooled.
 # Plus the variants the paper discusses: undamped, fixed, manoeuvre-adaptive, and the

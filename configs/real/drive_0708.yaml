@@ -14,7 +14,7 @@
 #   - alignment: no magnetometer. 10 s levelling + 22 s stationary FINE (the car stands for
 #     ~38 s), heading from the GNSS course once the car moves.
 #   - ZUPT at standstill (thresholds from this car's idle vibration), NHC (car, 5 cm/s: NHC NIS ~0.8).
-#   - scoring: CONTRACTS.md's drive_0708 protocol (15 s outages, 30 s of GNSS between), against
+#   - scoring: the drive_0708 protocol of docs/real-data.md (15 s outages, 30 s of GNSS between), against
 #     the withheld RTK-fixed (Q=1) epochs.
 description: drive_0708 real car drive, full setup (adaptive damping, ZUPT, NHC), 15 s outages
 seed: 0

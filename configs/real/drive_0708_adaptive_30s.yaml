@@ -1,4 +1,4 @@
-# drive_0708_adaptive.yaml with CONTRACTS.md's second drive_0708 protocol: 30 s outages, 60 s of GNSS between.
+# drive_0708_adaptive.yaml with the second drive_0708 protocol (docs/real-data.md): 30 s outages, 60 s of GNSS between.
 extends: drive_0708_adaptive.yaml
 description: drive_0708 adaptive, 30 s outages (60 s of GNSS between)
 outage_protocol: {length_s: 30, gap_s: 60}

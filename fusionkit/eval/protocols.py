@@ -14,7 +14,7 @@ to the first and last GNSS epoch. Kinds (full reference: ``docs/ablations.md``):
     seconds (or with ``G`` seconds of GNSS between them), the first at
     ``t0_s`` (absolute) or ``offset_s`` after the first GNSS epoch, none ending
     later than ``t_end_s`` or ``end_margin_s`` before the last GNSS epoch.
-    drive_0708 (CONTRACTS.md): ``{length_s: 15, gap_s: 30, offset_s: 40,
+    drive_0708 (docs/real-data.md): ``{length_s: 15, gap_s: 30, offset_s: 40,
     end_margin_s: 30}`` gives 11 outages on its 549 s of GNSS.
 ``by_state``
     ``{kind: by_state, state: maneuver | constant_velocity, length_s, count, ...}``:
@@ -49,7 +49,7 @@ __all__ = [
 #: Protocol kinds understood by :func:`resolve_outages`.
 KINDS: tuple[str, ...] = ("explicit", "periodic", "by_state")
 
-#: CONTRACTS.md drive_0708 protocol: 15 s outages, 30 s of GNSS between them.
+#: The drive_0708 protocol (docs/real-data.md): 15 s outages, 30 s of GNSS between them.
 DRIVE_0708_15S: dict[str, Any] = {
     "kind": "periodic",
     "length_s": 15.0,

@@ -906,7 +906,7 @@ def write_csv(
         w.close()
 
 
-# ---- the native formats (CONTRACTS.md) ---------------------------------------------------
+# ---- the native formats (docs/readers.md) -------------------------------------------------
 #: Native headers: required columns, optional columns.
 NATIVE_COLUMNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "imu": (("t", "gx_radps", "gy_radps", "gz_radps", "ax_mps2", "ay_mps2", "az_mps2"), ()),

@@ -108,7 +108,7 @@ FILE_NAMES = {
     "magnetometer": "mag.csv",
     "reference": "truth.csv",
 }
-#: Header lines of the native files (CONTRACTS.md; the columns are defined in fusionkit.io.csvio).
+#: Header lines of the native files (docs/readers.md; the columns are defined in fusionkit.io.csvio).
 HEADERS = {stream: ",".join(required) for stream, (required, _) in NATIVE_COLUMNS.items()}
 HEADERS["gps_std"] = ",".join(NATIVE_COLUMNS["gps"][0] + NATIVE_COLUMNS["gps"][1])
 _FMT = {

@@ -259,7 +259,8 @@ def test_override_errors_in_the_path(fakes, write):
 
 
 def test_a_list_index_into_a_mapping_is_an_error_naming_the_keys(fakes, write):
-    # aiding sources are keyed by name (CONTRACTS.md), so `aiding.0` would silently add a key `0`
+    # aiding sources are keyed by name (docs/config.md, "Pipeline slots"), so `aiding.0` would
+    # silently add a key `0`
     path = write("c.yaml", BASE.replace("  aiding:\n", "  aiding:\n    odometer:\n"))
     assert _error(load_config, path, ["pipeline.aiding.0.params.pos_std_m=3"]) == (
         "--set pipeline.aiding.0.params.pos_std_m=3: pipeline.aiding is a mapping, not a list: "

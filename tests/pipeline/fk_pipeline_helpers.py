@@ -1,7 +1,7 @@
 """Helpers of the navigator tests: run a config, read its run directory, score it against truth.
 
 Everything here uses the public surface: :func:`fusionkit.engine.pipeline.run_config`, the files a run
-directory holds (CONTRACTS.md) and the simulator's truth
+directory holds (docs/config.md, "Output") and the simulator's truth
 (:func:`fusionkit.sim.simulate.simulate_from_config`; the reference does not depend on the seed).
 """
 
@@ -24,7 +24,7 @@ CONFIGS = ROOT / "configs"
 PAPER = CONFIGS / "paper_adaptive.yaml"
 PAPER_SCENARIO = CONFIGS / "scenarios" / "paper_drive.yaml"
 
-#: The paper's evaluation windows (CONTRACTS.md): manoeuvring, constant velocity.
+#: The paper's evaluation windows (section VI, Table III): manoeuvring, constant velocity.
 W_MAN = (285.0, 305.0)
 W_CV = (418.0, 438.0)
 #: Table III's best cells (paper): RMS N, RMS E [m]; and the paper's max horizontal error [m].

@@ -1,4 +1,4 @@
-"""The run directory contract (CONTRACTS.md, Files) of ``fusionkit run``."""
+"""The run directory contract (docs/config.md, "Output") of ``fusionkit run``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""fusionkit_csv: the native formats of CONTRACTS.md (round trips, contract, golden errors)."""
+"""fusionkit_csv: the native formats of docs/readers.md (round trips, contract, golden errors)."""
 
 from __future__ import annotations
 

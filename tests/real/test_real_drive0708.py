@@ -1,9 +1,10 @@
 """drive_0708 on real data: the CI excerpt runs end to end within its error bounds, the mounting
-levels the stationary specific force, the CONTRACTS.md outage protocols, and the data properties
+levels the stationary specific force, the outage protocols of docs/real-data.md, and the data properties
 that configs/real/drive_0708.yaml is built on (docs/real-data.md).
 
 Truths used: gravity at rest (the specific force of a parked car is ``[0, 0, -g]`` in FRD), the
-protocol arithmetic of CONTRACTS.md, the RTK-fixed positions withheld during the outages, and
+protocol arithmetic (15 s outages, 30 s of GNSS between, from 40 s), the RTK-fixed positions
+withheld during the outages, and
 the internal consistency of the GNSS file (position differences against reported velocities).
 """
 

@@ -83,7 +83,8 @@ def test_paper_preset_reads_tables_one_and_two():
         np.array(raw.acc_bias_mg) * 9.80665e-3, [-7.17e-3, 7.506e-3, 8.25e-2], rtol=1e-5
     )
     np.testing.assert_allclose(raw.gyro_scale_ppm, [-6493.0, -4990.0, 17200.0])
-    # the paper-notes check: an uncompensated z scale error of 1.72 % is 1.5 deg per 90 deg turn
+    # docs/sensors.md (how the paper's tables were read): an uncompensated z scale error of
+    # 1.72 % is 1.5 deg per 90 deg turn
     assert 90.0 * raw.gyro_scale_ppm[2] * 1e-6 == pytest.approx(1.55, abs=0.01)
 
 

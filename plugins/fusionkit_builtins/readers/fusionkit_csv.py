@@ -37,7 +37,7 @@ class CsvParams(BadLineOptions, ImuOptions):
 
 
 class FusionkitCsvReader(BaseReader):
-    """Native CSV files (CONTRACTS.md): a header line naming the columns, then numbers.
+    """Native CSV files (docs/readers.md): a header line naming the columns, then numbers.
 
     Columns may come in any order; the header must hold every required column of the
     stream and no unknown one. ``gps.csv`` may add ``pos_std_n_m, pos_std_e_m,
