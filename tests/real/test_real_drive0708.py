@@ -21,6 +21,7 @@ from fusionkit.config.loader import load_config
 from fusionkit.engine.pipeline import assemble, load_inputs, run_config
 from fusionkit.eval.protocols import DRIVE_0708_15S, DRIVE_0708_30S, resolve_outages
 from fusionkit.nav import earth
+from fusionkit.nav.attitude import dcm_from_euler
 from fusionkit.plugin import StreamData
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -123,6 +124,21 @@ def test_mounting_levels_stationary_specific_force(ci_streams: tuple) -> None:
     pitch = np.radians(-6.79)
     flip_only_x = np.cos(pitch) * f[0] - np.sin(pitch) * f[2]
     assert abs(flip_only_x) > 1.0
+
+
+def test_mounting_chain_is_the_data_sets_transposed_triple() -> None:
+    # docs/mounting.md, worked example: the shipped list [[180, 0, 180], [0, 0, 5.35],
+    # [0, -6.79, 0]] applied in order equals the original configuration's one triple
+    # [180, -6.79, 185.35] in the transposed (Groves-style) convention
+    chain = load_config(CONFIGS / "drive_0708.yaml").model.inputs.imu.mounting_rpy_deg
+    assert chain == [[180.0, 0.0, 180.0], [0.0, 0.0, 5.35], [0.0, -6.79, 0.0]]
+    R = np.eye(3)
+    for rpy in chain:
+        R = dcm_from_euler(np.radians(rpy)) @ R
+    original = dcm_from_euler(np.radians([180.0, -6.79, 185.35])).T
+    assert np.allclose(R, original, rtol=0, atol=1e-15)
+    wrong_order = dcm_from_euler(np.radians([0.0, -6.79, 5.35]))  # yaw, pitch in one triple
+    assert not np.allclose(wrong_order @ dcm_from_euler(np.radians(chain[0])), original, atol=1e-6)
 
 
 def test_protocol_gives_11_windows_on_full_gnss_span() -> None:
