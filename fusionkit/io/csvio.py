@@ -17,9 +17,8 @@ values (per column), strictly increasing time (one column), empty files.
 
 Output
 ------
-:class:`CsvWriter` / :func:`write_csv` append blocks of rows with fixed ``%``
-formats (used for ``trajectory.csv``): one C-level string formatting per block, no
-per-row Python loop.
+:func:`write_csv` writes (or appends) a block of rows with fixed ``%`` formats: one
+C-level string formatting per block, no per-row Python loop.
 
 Line numbers are 1-based physical lines of the file (header lines included).
 """
@@ -29,7 +28,7 @@ from __future__ import annotations
 import io
 import os
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Literal
 
@@ -48,7 +47,6 @@ __all__ = [
     "check_increasing",
     "check_finite",
     "concat_blocks",
-    "CsvWriter",
     "write_csv",
 ]
 
@@ -783,9 +781,17 @@ def read_numeric_csv(
 # output
 
 
-@dataclass
-class CsvWriter:
-    """Append blocks of rows to a CSV file with fixed formats.
+def write_csv(
+    dest: str | os.PathLike[str] | IO[str],
+    header: Sequence[str] | None,
+    data: np.ndarray | Sequence[np.ndarray],
+    fmts: Sequence[str] | str,
+    *,
+    append: bool = False,
+    delimiter: str = ",",
+    rows_per_call: int = 8192,
+) -> int:
+    """Write (or append) one block of rows with fixed ``%`` formats. Returns the rows written.
 
     Parameters
     ----------
@@ -795,115 +801,62 @@ class CsvWriter:
         A file object is written to as is (header written unless ``header`` is None).
     header : list of str or None
         Column names (one line, joined by ``delimiter``).
+    data : 2-D array (N, C) or a sequence of C columns of length N
+        Columns may be numeric or strings (with ``%s``).
     fmts : list of str or str
         One ``%`` format per column (``"%.9f"``, ``"%d"``, ``"%s"``), or one for all.
-    delimiter : str
 
     Examples
     --------
     >>> import io
     >>> buf = io.StringIO()
-    >>> with CsvWriter(buf, ["t", "x", "mode"], ["%.3f", "%.2f", "%s"]) as w:
-    ...     _ = w.write([np.array([0.0, 0.01]), np.array([1.0, 2.0]), np.array(["NAV", "PRED"])])
+    >>> write_csv(buf, ["t", "x", "mode"], [np.array([0.0, 0.01]), np.array([1.0, 2.0]),
+    ...           np.array(["NAV", "PRED"])], ["%.3f", "%.2f", "%s"])
+    2
     >>> buf.getvalue().splitlines()
     ['t,x,mode', '0.000,1.00,NAV', '0.010,2.00,PRED']
     """
-
-    dest: str | os.PathLike[str] | IO[str]
-    header: Sequence[str] | None
-    fmts: Sequence[str] | str
-    delimiter: str = ","
-    append: bool = False
-    rows_written: int = field(default=0, init=False)
-    _fh: IO[str] | None = field(default=None, init=False, repr=False)
-    _own: bool = field(default=False, init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if isinstance(self.dest, (str, os.PathLike)):
-            p = Path(self.dest)
-            write_header = not (self.append and p.exists() and p.stat().st_size > 0)
-            self._fh = open(p, "a" if self.append else "w", newline="\n", encoding="utf-8")
-            self._own = True
-        else:
-            self._fh = self.dest
-            write_header = True
-        self._n_cols = len(self.header) if self.header is not None else None
-        if isinstance(self.fmts, str):
-            if self._n_cols is None:
-                raise ValueError("a single format needs a header to know the column count")
-            self._fmt_list = [self.fmts] * self._n_cols
-        else:
-            self._fmt_list = list(self.fmts)
-            if self._n_cols is not None and len(self._fmt_list) != self._n_cols:
-                raise ValueError(f"{len(self._fmt_list)} formats for {self._n_cols} columns")
-        self._row_fmt = self.delimiter.join(self._fmt_list) + "\n"
-        if write_header and self.header is not None:
-            self._fh.write(self.delimiter.join(self.header) + "\n")
-
-    def write(self, data: np.ndarray | Sequence[np.ndarray], rows_per_call: int = 8192) -> int:
-        """Append rows: a 2-D array (N, C) or a sequence of C columns of length N.
-
-        Columns may be numeric or strings (with ``%s``). Returns the rows written.
-        """
-        assert self._fh is not None, "writer is closed"
-        cols = self._columns(data)
-        n = cols[0].shape[0] if cols else 0
-        c = len(cols)
-        if c != len(self._fmt_list):
-            raise ValueError(f"{c} columns for {len(self._fmt_list)} formats")
-        for s in range(0, n, rows_per_call):
-            e = min(n, s + rows_per_call)
-            k = e - s
-            vals: list[Any] = [None] * (k * c)
-            for j, col in enumerate(cols):
-                vals[j::c] = col[s:e].tolist()
-            self._fh.write((self._row_fmt * k) % tuple(vals))
-        self.rows_written += n
-        return n
-
-    def _columns(self, data: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
-        if isinstance(data, np.ndarray):
-            if data.ndim != 2:
-                raise ValueError(f"expected a 2-D array (N, C), got shape {data.shape}")
-            return [data[:, j] for j in range(data.shape[1])]
+    if isinstance(data, np.ndarray):
+        if data.ndim != 2:
+            raise ValueError(f"expected a 2-D array (N, C), got shape {data.shape}")
+        cols = [data[:, j] for j in range(data.shape[1])]
+    else:
         cols = [np.asarray(c) for c in data]
         lens = {c.shape[0] for c in cols}
         if len(lens) > 1:
             raise ValueError(f"columns of different lengths {sorted(lens)}")
-        return cols
+    if isinstance(fmts, str):
+        if header is None:
+            raise ValueError("a single format needs a header to know the column count")
+        fmt_list = [fmts] * len(header)
+    else:
+        fmt_list = list(fmts)
+        if header is not None and len(fmt_list) != len(header):
+            raise ValueError(f"{len(fmt_list)} formats for {len(header)} columns")
+    c = len(cols)
+    if c != len(fmt_list):
+        raise ValueError(f"{c} columns for {len(fmt_list)} formats")
+    row_fmt = delimiter.join(fmt_list) + "\n"
+    n = cols[0].shape[0] if cols else 0
 
-    def flush(self) -> None:
-        if self._fh is not None:
-            self._fh.flush()
+    def emit(fh: IO[str], write_header: bool) -> None:
+        if write_header and header is not None:
+            fh.write(delimiter.join(header) + "\n")
+        for s in range(0, n, rows_per_call):
+            e = min(n, s + rows_per_call)
+            vals: list[Any] = [None] * ((e - s) * c)
+            for j, col in enumerate(cols):
+                vals[j::c] = col[s:e].tolist()
+            fh.write((row_fmt * (e - s)) % tuple(vals))
 
-    def close(self) -> None:
-        """Close the file if this writer opened it."""
-        if self._fh is not None and self._own:
-            self._fh.close()
-        self._fh = None
-
-    def __enter__(self) -> CsvWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def write_csv(
-    dest: str | os.PathLike[str] | IO[str],
-    header: Sequence[str] | None,
-    data: np.ndarray | Sequence[np.ndarray],
-    fmts: Sequence[str] | str,
-    *,
-    append: bool = False,
-    delimiter: str = ",",
-) -> int:
-    """Write (or append) one block of rows; see :class:`CsvWriter`. Returns rows written."""
-    w = CsvWriter(dest, header, fmts, delimiter=delimiter, append=append)
-    try:
-        return w.write(data)
-    finally:
-        w.close()
+    if isinstance(dest, (str, os.PathLike)):
+        p = Path(dest)
+        write_header = not (append and p.exists() and p.stat().st_size > 0)
+        with open(p, "a" if append else "w", newline="\n", encoding="utf-8") as fh:
+            emit(fh, write_header)
+    else:
+        emit(dest, True)
+    return n
 
 
 # ---- the native formats (docs/readers.md) -------------------------------------------------

@@ -11,7 +11,6 @@ import pytest
 from fusionkit.errors import InputError
 from fusionkit.io.csvio import (
     BadLines,
-    CsvWriter,
     check_increasing,
     iter_numeric_csv,
     read_header,
@@ -64,9 +63,8 @@ def test_round_trip_fixed_formats_within_half_a_digit(tmp_path: Path) -> None:
 def test_blocks_are_exact_and_match_one_read(tmp_path: Path) -> None:
     a = _imu_rows(10_001, seed=2)
     p = tmp_path / "imu.csv"
-    with CsvWriter(p, IMU, "%.17g") as w:  # written in blocks, appended
-        for s in range(0, len(a), 3000):
-            w.write(a[s : s + 3000])
+    for s in range(0, len(a), 3000):  # written in blocks, appended
+        write_csv(p, IMU, a[s : s + 3000], "%.17g", append=True)
     blocks = list(
         iter_numeric_csv(
             p, 7, skip_header=1, names=IMU, time_col=0, block_rows=1000, chunk_bytes=4096
@@ -104,8 +102,7 @@ def test_writer_appends_without_second_header_and_formats_strings(tmp_path: Path
         "1.000,3.00,FINE",
     ]
     buf = io.StringIO()
-    with CsvWriter(buf, ["a"], ["%d"]) as w:
-        assert w.write(np.arange(3.0).reshape(3, 1)) == 3
+    assert write_csv(buf, ["a"], np.arange(3.0).reshape(3, 1), ["%d"]) == 3
     assert buf.getvalue() == "a\n0\n1\n2\n"
 
 
