@@ -3,7 +3,7 @@
 Needs the ``plot`` extra (matplotlib); figures are drawn with the Agg canvas
 directly (no pyplot, no global backend change). A run directory (written by
 ``fusionkit run``) holds ``trajectory.csv``, ``report.json``, ``resolved.yaml`` and,
-when present, ``states.csv``, ``events.csv``, ``gains.csv`` and ``nis.csv``; the
+when present, ``states.csv``, ``events.csv`` and ``gains.csv``; the
 inputs named in ``resolved.yaml`` (or the simulated ones) are read again through
 the pipeline's own readers, so every input format works.
 
@@ -18,7 +18,8 @@ Figures (``RUN_DIR/report/*.png``, tied together by ``RUN_DIR/report/index.md``)
   envelopes (``states.csv`` sigma columns);
 - ``regimes.png`` - the regime timeline (INIT/COARSE/FINE/NAV/PRED) with rejections;
 - ``gains.png`` - damping gains k1, k2 over time;
-- ``nis.png`` - normalised innovations with the gate threshold.
+- ``nis.png`` - the innovation statistic of the rejected measurements (``events.csv``)
+  with the gate thresholds.
 """
 
 from __future__ import annotations
@@ -156,7 +157,6 @@ class RunData:
             self.resolved = yaml.safe_load(ry.read_text()) or {}
         self.states = read_table(run_dir / "states.csv")
         self.gains = read_table(run_dir / "gains.csv")
-        self.nis = read_table(run_dir / "nis.csv")
         self.events = read_events(run_dir / "events.csv")
         self.windows = [
             (float(a), float(b))
@@ -595,44 +595,30 @@ def _gate_probability(run: RunData) -> float:
 
 
 def plot_nis(run: RunData, path: Path) -> Path | None:
-    """NIS per aiding epoch with the gate threshold (eq. 12); from nis.csv, or the rejections."""
+    """The rejected measurements' Shock (eq. 12, from events.csv) against the gate thresholds."""
     from scipy.stats import chi2
 
     prob = _gate_probability(run)
     fig, ax = _figure(size=(10.0, 3.8))
     a = ax[0, 0]
     _shade(a, run.windows)
-    drawn = False
-    if run.nis is not None and "t" in run.nis and ("shock" in run.nis or "nis" in run.nis):
-        shock = run.nis["shock"] if "shock" in run.nis else run.nis["nis"] * run.nis.get("dim", 1.0)
-        dims = run.nis.get("dim")
-        tt, ss = _thin(run.nis["t"], shock)
-        a.semilogy(tt, np.maximum(ss, 1e-6), ".", ms=2, color="#2e86ab", label="Shock = ν' S⁻¹ ν")
-        for d in sorted(set(dims.astype(int).tolist())) if dims is not None else []:
-            a.axhline(chi2.ppf(prob, d), color="#d1495b", lw=0.9, ls="--", label=f"gate, dim {d}")
-        drawn = True
     rej = [
         e
         for e in run.events
         if e.get("event") == "rejected" and isinstance(e.get("shock"), (int, float))
     ]
-    if rej:
-        a.semilogy(
-            [e["t"] for e in rej],
-            [max(e["shock"], 1e-6) for e in rej],
-            "v",
-            color="#d1495b",
-            ms=5,
-            label="rejected",
-        )
-        if not drawn:
-            for d in (3, 6):
-                a.axhline(
-                    chi2.ppf(prob, d), color="#d1495b", lw=0.8, ls=":", label=f"gate, dim {d}"
-                )
-        drawn = True
-    if not drawn:
+    if not rej:
         return None
+    a.semilogy(
+        [e["t"] for e in rej],
+        [max(e["shock"], 1e-6) for e in rej],
+        "v",
+        color="#d1495b",
+        ms=5,
+        label="rejected",
+    )
+    for d in (3, 6):
+        a.axhline(chi2.ppf(prob, d), color="#d1495b", lw=0.8, ls=":", label=f"gate, dim {d}")
     a.set_xlabel("t [s]")
     a.set_ylabel("Shock (eq. 12)")
     a.grid(alpha=0.3, which="both")
@@ -692,7 +678,8 @@ CAPTIONS = {
     "errors": "Errors (computed - true) with the filter's 3-sigma envelopes from states.csv.",
     "regimes": "Regime timeline (INIT, COARSE, FINE, NAV, PRED) and innovation-gate rejections.",
     "gains": "Damping gains k1, k2 over time (gains.csv).",
-    "nis": "Innovation test statistic (eq. 12, with the inverse) against the chi-square gate.",
+    "nis": "Innovation test statistic (eq. 12, with the inverse) of the rejected measurements "
+    "against the chi-square gate.",
 }
 
 

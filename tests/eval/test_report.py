@@ -1,4 +1,5 @@
-"""``fusionkit report`` and ``compare`` on a hand-made run directory (native CSV inputs)."""
+"""``fusionkit report`` and ``compare``: on a real run directory (the drive_0708 CI excerpt) and
+on hand-made ones (native CSV inputs) whose errors and metrics are known."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+from fusionkit.engine.pipeline import run_config
 from fusionkit.errors import InputError
 from fusionkit.nav import earth
 from fusionkit.study.report import cmd_compare, cmd_report, load_run, read_trajectory
@@ -21,6 +23,7 @@ pytest.importorskip("matplotlib", reason="the plot extra (matplotlib) is not ins
 STATES = ("dVn", "dVe", "dVd", "phiN", "phiE", "phiD", "wdrN", "wdrE", "wdrD",
           "dlat", "dlon", "dh", "BN", "BE", "BD")  # fmt: skip
 WINDOWS = [[60.0, 80.0], [120.0, 140.0]]
+CI_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "real" / "drive_0708_ci.yaml"
 
 
 def _track(t: np.ndarray) -> dict[str, np.ndarray]:
@@ -38,7 +41,9 @@ def _csv(path: Path, header: str, cols: list[np.ndarray], fmt: str = "%.10g") ->
 
 
 def make_run(root: Path, name: str = "run", err_scale: float = 1.0) -> Path:
-    """Inputs (gps.csv, truth.csv, imu.csv) and a run directory as fusionkit run writes it."""
+    """Inputs (gps.csv, truth.csv, imu.csv) and a run directory with the files and columns
+    ``fusionkit run`` writes (``test_hand_made_run_has_the_layout_of_a_real_one``); the
+    metrics in report.json scale with ``err_scale``."""
     root.mkdir(parents=True, exist_ok=True)
     t = np.arange(0.0, 180.0 + 1e-9, 0.1)
     tr = _track(t)
@@ -113,13 +118,12 @@ def make_run(root: Path, name: str = "run", err_scale: float = 1.0) -> Path:
     )
     (run / "events.csv").write_text(
         "t,event,detail\n"
-        '30.0,FINE->NAV,"{}"\n'
+        '30.0,FINE done,"{}"\n'
+        '60.0,NAV->PRED,"{}"\n'
+        '80.0,PRED->NAV,"{}"\n'
         "95.0,rejected,\"{'source': 'gps', 'shock': 250.5}\"\n"
-    )
-    _csv(
-        run / "nis.csv",
-        "t,source,shock,dim",
-        [te, z[::10], np.full(te.size, 5.0), np.full(te.size, 6.0)],
+        '120.0,NAV->PRED,"{}"\n'
+        '140.0,PRED->NAV,"{}"\n'
     )
     resolved = {
         "seed": 0,
@@ -147,8 +151,8 @@ def make_run(root: Path, name: str = "run", err_scale: float = 1.0) -> Path:
                     "index": i,
                     "t0": a,
                     "t1": b,
-                    "rms_n_m": 1.0 + i,
-                    "rms_e_m": 0.5,
+                    "rms_n_m": (1.0 + i) * err_scale,
+                    "rms_e_m": 0.5 * err_scale,
                     "rms_vn_mps": 0.1,
                     "rms_ve_mps": 0.05,
                     "max_h_m": 3.0,
@@ -184,18 +188,41 @@ FIGURES = (
 )
 
 
-def test_report_writes_every_figure_and_the_page(tmp_path):
-    run = make_run(tmp_path)
-    assert cmd_report(run) == 0
-    out = run / "report"
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``fusionkit run configs/real/drive_0708_ci.yaml``: what a user's run directory holds."""
+    out = tmp_path_factory.mktemp("report") / "drive_0708_ci"
+    run_config(CI_CONFIG, out_dir=out)
+    return out
+
+
+def test_report_writes_every_figure_and_the_page(real_run):
+    assert cmd_report(real_run) == 0
+    out = real_run / "report"
     for name in FIGURES:
         png = out / f"{name}.png"
         assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
     page = (out / "index.md").read_text()
     for name in FIGURES:
         assert f"![{name}]({name}.png)" in page
-    assert "| 60–80 | 1.000 | 0.500 |" in page  # the outage metrics table from report.json
-    assert "hand-made run" in page
+    report = json.loads((real_run / "report.json").read_text())
+    w0 = report["metrics"]["windows"][0]
+    # the outage metrics table is report.json's
+    assert f"| {w0['t0']:g}–{w0['t1']:g} | {w0['rms_n_m']:.3f} | {w0['rms_e_m']:.3f} |" in page
+    assert report["rejections"]  # the nis figure is drawn from the rejections of events.csv
+    assert "## Notes" not in page  # the inputs (rtklib_imu, rtklib_pos) were read back
+
+
+def test_hand_made_run_has_the_layout_of_a_real_one(real_run, tmp_path):
+    made = make_run(tmp_path)
+    names = {p.name for p in real_run.iterdir() if p.is_file()} - {"provenance.json"}
+    assert names == {p.name for p in made.iterdir() if p.is_file()}
+    for name in ("trajectory.csv", "states.csv", "gains.csv", "events.csv"):
+        header = (real_run / name).read_text().splitlines()[0]
+        assert (made / name).read_text().splitlines()[0] == header, name
+    kinds = {ln.split(",")[1] for ln in (real_run / "events.csv").read_text().splitlines()[1:]}
+    made_kinds = {ln.split(",")[1] for ln in (made / "events.csv").read_text().splitlines()[1:]}
+    assert made_kinds <= kinds
 
 
 def test_run_data_read_back(tmp_path):
@@ -226,13 +253,15 @@ def test_reference_falls_back_to_withheld_gnss_epochs(tmp_path):
 
 def test_compare_overlays_two_runs(tmp_path):
     a = make_run(tmp_path, "a", 1.0)
-    b = make_run(tmp_path / "other", "b", 0.5)
+    b = make_run(tmp_path / "other", "b", 0.5)  # half the errors: every metric differs
     out = tmp_path / "cmp"
     assert cmd_compare(a, b, out) == 0
     for name in ("trajectory", "velocity", "horizontal_error", "gains"):
         assert (out / f"{name}.png").exists(), name
     page = (out / "index.md").read_text()
-    assert "| 60–80 | N RMS [m] | 1.000 | 1.000 | 0.000 |" in page
+    assert page.startswith("# Compare: a vs b")
+    assert "| 60–80 | N RMS [m] | 1.000 | 0.500 | -0.500 |" in page
+    assert "| 120–140 | E RMS [m] | 0.500 | 0.250 | -0.250 |" in page
     assert cmd_compare(a, b, None) == 0
     assert (tmp_path / "compare_a_b" / "index.md").exists()
 
