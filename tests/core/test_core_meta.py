@@ -67,14 +67,15 @@ def test_configs_folder_exists():
     assert CONFIGS.is_dir(), "configs/ is part of the layout (issue 2, item 1)"
 
 
+def test_run_configs_are_shipped():
+    names = {str(p.relative_to(CONFIGS)) for p in _shipped_configs()}
+    assert {"paper_adaptive.yaml", "real/drive_0708.yaml"} <= names
+
+
 @pytest.mark.parametrize(
-    "path",
-    _shipped_configs() or [None],
-    ids=[str(p.relative_to(CONFIGS)) for p in _shipped_configs()] or ["none"],
+    "path", _shipped_configs(), ids=[str(p.relative_to(CONFIGS)) for p in _shipped_configs()]
 )
 def test_every_shipped_config_validates(path):
-    if path is None:
-        pytest.skip("configs/ has no .yaml files yet (outside scenarios/ and ablations/)")
     fusionkit.manager._cached_registry.cache_clear()
     loaded = load_config(path)  # the installed plugins: what `fusionkit validate` sees
     assert isinstance(loaded.model, BaseModel)

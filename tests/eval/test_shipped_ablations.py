@@ -28,8 +28,7 @@ def _bases(path: Path) -> list[Path]:
 
 def _need_bases(path: Path) -> None:
     missing = [str(p.resolve().relative_to(ROOT)) for p in _bases(path) if not p.exists()]
-    if missing:
-        pytest.skip(f"{path.name}: base config(s) not written yet: {', '.join(missing)}")
+    assert not missing, f"{path.name}: base config(s) not in the repository: {', '.join(missing)}"
 
 
 def test_ablation_files_are_shipped():
@@ -88,7 +87,6 @@ def test_paper_table3_is_table_iii():
 def test_smoke_ablation_runs_the_pipeline(tmp_path):
     path = ROOT / "configs" / "ablations" / "smoke.yaml"
     _need_bases(path)
-    pytest.importorskip("fusionkit.engine.pipeline")
     rc = cmd_ablate(path, tmp_path / "smoke", workers=2, progress=False)
     summary = json.loads((tmp_path / "smoke" / "summary.json").read_text())
     assert rc == 0, summary["failed"]

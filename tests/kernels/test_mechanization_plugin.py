@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fusionkit_builtins.mechanization as mech
 import numpy as np
 import pytest
 from pydantic import ValidationError
@@ -9,8 +10,6 @@ from pydantic import ValidationError
 from fusionkit.nav import attitude as att
 from fusionkit.nav import strapdown
 from fusionkit.plugin import BuildContext, Mechanization
-
-mech = pytest.importorskip("fusionkit_builtins.mechanization")
 
 
 def _drive(n: int):  # noqa: ANN202

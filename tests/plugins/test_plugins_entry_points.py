@@ -101,8 +101,7 @@ def test_duplicate_component_names_both_providers(site, capsys):
 
 def test_duplicate_of_an_installed_component_names_the_other_distribution(site):
     registry = Registry(get_plugin_manager())
-    if not registry.names("aiding"):
-        pytest.skip("no aiding component installed to collide with")
+    assert registry.names("aiding"), "the builtin aiding sources are installed"
     name = registry.names("aiding")[0]
     other = registry.provider("aiding", name)
     site.add(

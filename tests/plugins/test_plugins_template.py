@@ -91,8 +91,7 @@ def test_the_demo_config_validates(baro):
     parent = ROOT / "configs" / "paper_adaptive.yaml"
     assert demo.is_file()
     assert "extends: ../../../configs/paper_adaptive.yaml" in demo.read_text()
-    if not parent.is_file():
-        pytest.skip("configs/paper_adaptive.yaml (the demo's parent) is not written yet")
+    assert parent.is_file()
     loaded = load_config(demo)
     assert loaded.model.pipeline.damping.name == "constant_gain"
     assert "constant_height" in loaded.model.pipeline.aiding
@@ -105,8 +104,7 @@ def test_the_demo_flattens_every_hill_of_its_scenario(baro):
 
     demo = yaml.safe_load((TEMPLATE / "configs" / "demo.yaml").read_text())
     scenario_file = ROOT / "configs" / "scenarios" / "paper_drive.yaml"
-    if not scenario_file.is_file():
-        pytest.skip("configs/scenarios/paper_drive.yaml is not written yet")
+    assert scenario_file.is_file()
     segments = yaml.safe_load(scenario_file.read_text())["segments"]
     pitched = {i for i, seg in enumerate(segments) if seg.get("pitch_rate_dps", 0) != 0}
     flattened = set()

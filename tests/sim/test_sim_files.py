@@ -80,9 +80,10 @@ def test_files_read_back_equal_the_streams_in_memory(paper_scenario, paper_files
     np.testing.assert_allclose(
         np.radians(truth[:, 1]), res.reference.columns["lat_rad"], atol=1e-11
     )
+    from fusionkit_builtins import readers
+
     from fusionkit.plugin import BuildContext
 
-    readers = pytest.importorskip("fusionkit_builtins.readers")
     rd = readers.FusionkitCsvReader(readers.CsvParams(), BuildContext())
     for stream in ("gps", "odometer", "magnetometer", "reference"):
         got = rd.read(a / FILE_NAMES[stream], stream)

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
+import fusionkit_builtins.imu_models as mod
 import numpy as np
-import pytest
 
 from fusionkit.nav.sensors import SensorsSpec
 from fusionkit.plugin import BuildContext, ImuModel, Params
-
-mod = pytest.importorskip("fusionkit_builtins.imu_models")
 
 
 def _model(sensors, **params):
