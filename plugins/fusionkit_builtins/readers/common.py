@@ -30,7 +30,9 @@ __all__ = [
     "unsupported_stream",
     "ACC_RATE_UNITS",
     "ImuTracker",
-    "counts_delta",
+    "NewCounts",
+    "interval_averages",
+    "reference_columns",
     "join_blocks",
     "range_mask",
     "resolve_path",
@@ -194,13 +196,47 @@ class ImuTracker:
         return m
 
 
-def counts_delta(bad: BadLines, before: dict[str, int]) -> dict[str, int]:
-    out = {}
-    for k, v in bad.counts.items():
-        d = v - before.get(k, 0)
-        if d:
-            out[k] = d
-    return out
+class NewCounts:
+    """The bad-line counts added since the previous call: what one block of a stream adds."""
+
+    def __init__(self, bad: BadLines):
+        self.bad = bad
+        self._before: dict[str, int] = {}
+
+    def __call__(self) -> dict[str, int]:
+        out = {}
+        for k, v in self.bad.counts.items():
+            d = v - self._before.get(k, 0)
+            if d:
+                out[k] = d
+        self._before = dict(self.bad.counts)
+        return out
+
+
+def interval_averages(
+    gyro: np.ndarray, acc: np.ndarray, last: tuple[np.ndarray, np.ndarray] | None
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Instantaneous rates -> averages over the interval ending at each sample (trapezoid).
+
+    ``last`` is the previous block's last ``(gyro, acc)`` row (None for the first block,
+    whose first sample has no interval and is kept as it is). Returns the averages and
+    this block's last row for the next call.
+    """
+    pg = np.vstack([last[0] if last else gyro[:1], gyro[:-1]])
+    pa = np.vstack([last[1] if last else acc[:1], acc[:-1]])
+    return 0.5 * (gyro + pg), 0.5 * (acc + pa), (gyro[-1].copy(), acc[-1].copy())
+
+
+def reference_columns(d: np.ndarray) -> dict[str, np.ndarray]:
+    """Canonical reference columns from ``(N, 9)`` lat, lon [deg], h [m], vn, ve, vd [m/s],
+    roll, pitch, yaw [deg]."""
+    return {
+        "lat_rad": np.deg2rad(d[:, 0]),
+        "lon_rad": np.deg2rad(d[:, 1]),
+        "h_m": d[:, 2].copy(),
+        "vel_n_mps": d[:, 3:6].copy(),
+        "rpy_rad": np.deg2rad(d[:, 6:9]),
+    }
 
 
 def join_blocks(blocks: list[StreamData], stream: str, source: str) -> StreamData:

@@ -17,9 +17,11 @@ from fusionkit_builtins.readers.common import (
     BaseReader,
     ImuOptions,
     ImuTracker,
-    counts_delta,
+    NewCounts,
     imu_data,
+    interval_averages,
     range_mask,
+    reference_columns,
 )
 
 # the native headers live in the core (fusionkit.io.csvio.NATIVE_COLUMNS): one definition for
@@ -69,8 +71,8 @@ class FusionkitCsvReader(BaseReader):
         finite: list[int] | bool = [0] if stream == "gps" else True
         bad = BadLines(src, p.on_bad_line, p.max_bad_lines)
         tracker = ImuTracker(src, p.check_units, 1.0, "m/s^2", p.gap_factor)
-        last: tuple[float, np.ndarray, np.ndarray] | None = None
-        before: dict[str, int] = {}
+        last: tuple[np.ndarray, np.ndarray] | None = None
+        new_counts = NewCounts(bad)
         meta = {"format": "fusionkit_csv", "header": header}
         if stream == "imu":
             meta["imu_samples"] = (
@@ -94,15 +96,11 @@ class FusionkitCsvReader(BaseReader):
             if stream == "imu":
                 gyro, acc = d[:, 1:4].copy(), d[:, 4:7].copy()
                 if p.instantaneous:
-                    pg = np.vstack([last[1] if last else gyro[:1], gyro[:-1]])
-                    pa = np.vstack([last[2] if last else acc[:1], acc[:-1]])
-                    last = (float(t[-1]), gyro[-1].copy(), acc[-1].copy())
-                    gyro, acc = 0.5 * (gyro + pg), 0.5 * (acc + pa)
+                    gyro, acc, last = interval_averages(gyro, acc, last)
                 gaps = tracker.update(t, gyro, acc, lines)
-                counts = counts_delta(bad, before)
+                counts = new_counts()
                 if gaps:
                     counts["gaps"] = gaps
-                before = dict(bad.counts)
                 yield imu_data(t, gyro, acc, src, counts, {**meta, **tracker.meta()})
                 continue
             if stream in ("gps", "reference"):
@@ -140,16 +138,9 @@ class FusionkitCsvReader(BaseReader):
             elif stream == "magnetometer":
                 cols = {"mag_uT": d[:, 1:4].copy()}
             else:
-                cols = {
-                    "lat_rad": np.deg2rad(d[:, 1]),
-                    "lon_rad": np.deg2rad(d[:, 2]),
-                    "h_m": d[:, 3].copy(),
-                    "vel_n_mps": d[:, 4:7].copy(),
-                    "rpy_rad": np.deg2rad(d[:, 7:10]),
-                }
+                cols = reference_columns(d[:, 1:10])
             if not keep.all():
                 t = t[keep]
                 cols = {k: v[keep] for k, v in cols.items()}
-            counts = counts_delta(bad, before)
-            before = dict(bad.counts)
+            counts = new_counts()
             yield StreamData(stream, t, cols, src, counts, dict(meta))

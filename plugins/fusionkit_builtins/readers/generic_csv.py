@@ -22,9 +22,10 @@ from fusionkit_builtins.readers.common import (
     BaseReader,
     ImuOptions,
     ImuTracker,
-    counts_delta,
+    NewCounts,
     imu_data,
     increments_to_rates,
+    interval_averages,
     range_mask,
 )
 
@@ -283,7 +284,7 @@ class GenericCsvReader(BaseReader):
         )
         t_prev: float | None = None
         last: tuple[np.ndarray, np.ndarray] | None = None
-        before: dict[str, int] = {}
+        new_counts = NewCounts(bad)
         meta = {
             "format": "generic_csv",
             "columns": {k: [names[i] for i in v] for k, v in cols.items()},
@@ -322,15 +323,11 @@ class GenericCsvReader(BaseReader):
                     if dropped:
                         counts["first_increment_dropped"] = dropped
                 elif p.instantaneous:
-                    pg = np.vstack([last[0] if last else gyro[:1], gyro[:-1]])
-                    pa = np.vstack([last[1] if last else acc[:1], acc[:-1]])
-                    last = (gyro[-1].copy(), acc[-1].copy())
-                    gyro, acc = 0.5 * (gyro + pg), 0.5 * (acc + pa)
+                    gyro, acc, last = interval_averages(gyro, acc, last)
                 gaps = tracker.update(t, gyro, acc, lines) if t.size else 0
                 if gaps:
                     counts["gaps"] = gaps
-                counts.update(counts_delta(bad, before))
-                before = dict(bad.counts)
+                counts.update(new_counts())
                 yield imu_data(t, gyro, acc, src, counts, {**meta, **tracker.meta()})
                 continue
             n = t.shape[0]
@@ -368,6 +365,5 @@ class GenericCsvReader(BaseReader):
                 if not keep.all():
                     t = t[keep]
                     out = {k: v[keep] for k, v in out.items()}
-            counts.update(counts_delta(bad, before))
-            before = dict(bad.counts)
+            counts.update(new_counts())
             yield StreamData(stream, t, out, src, counts, dict(meta))

@@ -11,19 +11,20 @@ from pydantic import Field, model_validator
 
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import BadLines, iter_numeric_csv
+from fusionkit.io.csvio import BadLines, concat_blocks, iter_numeric_csv
 from fusionkit.plugin import Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
     BaseReader,
     ImuOptions,
     ImuTracker,
+    NewCounts,
     TimeMapper,
     TimeScale,
-    counts_delta,
     imu_data,
     increments_to_rates,
     range_mask,
+    reference_columns,
 )
 
 
@@ -48,22 +49,24 @@ class KfGinsParams(BadLineOptions, ImuOptions):
         return self
 
 
-def _sniff_delimiter(path: Path) -> str | None:
+def _first_data_line(path: Path) -> bytes:
+    """The first line that is neither blank nor a ``#``/``%`` comment (b"" if none)."""
     with open(path, "rb") as f:
         for raw in f:
             s = raw.strip()
             if s and not s.startswith(b"#") and not s.startswith(b"%"):
-                return "," if b"," in s else None
-    return None
+                return s
+    return b""
+
+
+def _sniff_delimiter(path: Path) -> str | None:
+    """Comma if the first data line has one, else white space (None)."""
+    return "," if b"," in _first_data_line(path) else None
 
 
 def _count_fields(path: Path, delimiter: str | None) -> int:
-    with open(path, "rb") as f:
-        for raw in f:
-            s = raw.strip()
-            if s and not s.startswith(b"#") and not s.startswith(b"%"):
-                return len(s.split(delimiter.encode()) if delimiter else s.split())
-    return 0
+    s = _first_data_line(path)
+    return len(s.split(delimiter.encode()) if delimiter else s.split()) if s else 0
 
 
 class KfGinsReader(BaseReader):
@@ -86,6 +89,17 @@ class KfGinsReader(BaseReader):
     def params_model(cls) -> type[Params]:
         return KfGinsParams
 
+    def _time_mapper(self, src: str) -> TimeMapper:
+        """GPST -> the output scale; gps_week_seconds passes the seconds of week through."""
+        p: KfGinsParams = self.params
+        return TimeMapper(p.time if p.time != "gps_week_seconds" else "gpst_unix", p.time_origin, src)
+
+    def _data(
+        self, stream: str, t: np.ndarray, cols: dict[str, np.ndarray], src: str, bad: BadLines, tm: TimeMapper
+    ) -> StreamData:
+        meta = {"format": "kfgins", **tm.meta(), "time_scale": self.params.time}
+        return StreamData(stream, t, cols, src, dict(bad.counts), meta)
+
     def _time(self, sow: np.ndarray, tm: TimeMapper, week: np.ndarray | None = None) -> np.ndarray:
         p: KfGinsParams = self.params
         if p.time == "gps_week_seconds":
@@ -102,10 +116,10 @@ class KfGinsReader(BaseReader):
         names = ["time", "dtheta_x", "dtheta_y", "dtheta_z", "dvel_x", "dvel_y", "dvel_z"]
         names += [f"col{i + 1}" for i in range(7, p.imu_columns)]
         bad = BadLines(src, p.on_bad_line, p.max_bad_lines)
-        tm = TimeMapper(p.time if p.time != "gps_week_seconds" else "gpst_unix", p.time_origin, src)
+        tm = self._time_mapper(src)
         tracker = ImuTracker(src, p.check_units, 1.0, "m/s^2", p.gap_factor)
         t_prev: float | None = None
-        before: dict[str, int] = {}
+        new_counts = NewCounts(bad)
         meta = {
             "format": "kfgins",
             "imu_samples": "increments -> interval-average rates",
@@ -129,8 +143,7 @@ class KfGinsReader(BaseReader):
             t = self._time(sow[keep], tm)
             lines = blk.lines[keep]
             gaps = tracker.update(t, gyro, acc, lines) if t.size else 0
-            counts = counts_delta(bad, before)
-            before = dict(bad.counts)
+            counts = new_counts()
             if dropped:
                 counts["first_increment_dropped"] = dropped
             if gaps:
@@ -145,7 +158,7 @@ class KfGinsReader(BaseReader):
         delim = _sniff_delimiter(path)
         nf = _count_fields(path, delim)
         bad = BadLines(src, p.on_bad_line, p.max_bad_lines)
-        tm = TimeMapper(p.time if p.time != "gps_week_seconds" else "gpst_unix", p.time_origin, src)
+        tm = self._time_mapper(src)
         if stream == "gps":
             if nf not in (7, 13):
                 nf = 7
@@ -166,8 +179,7 @@ class KfGinsReader(BaseReader):
                     source=src,
                 )
             )
-            d = np.concatenate([b.data for b in blocks])
-            lines = np.concatenate([b.lines for b in blocks])
+            d, lines = concat_blocks(blocks, nf)
             keep = range_mask(d[:, 1], lines, -90, 90, "lat_deg", bad)
             d = d[keep]
             n = d.shape[0]
@@ -187,14 +199,7 @@ class KfGinsReader(BaseReader):
                 "quality": np.zeros(n),
             }
             t = self._time(d[:, 0], tm)
-            return StreamData(
-                "gps",
-                t,
-                cols,
-                src,
-                dict(bad.counts),
-                {"format": "kfgins", **tm.meta(), "time_scale": p.time},
-            )
+            return self._data("gps", t, cols, src, bad, tm)
         names = [
             "week",
             "time",
@@ -211,21 +216,7 @@ class KfGinsReader(BaseReader):
         blocks = list(
             iter_numeric_csv(path, 11, delimiter=delim, names=names, time_col=1, bad=bad, source=src)
         )
-        d = np.concatenate([b.data for b in blocks])
+        d, _ = concat_blocks(blocks, 11)
         week = d[:, 0] if np.all(d[:, 0] > 0) else None
         t = self._time(d[:, 1], tm, week)
-        cols = {
-            "lat_rad": np.deg2rad(d[:, 2]),
-            "lon_rad": np.deg2rad(d[:, 3]),
-            "h_m": d[:, 4].copy(),
-            "vel_n_mps": d[:, 5:8].copy(),
-            "rpy_rad": np.deg2rad(d[:, 8:11]),
-        }
-        return StreamData(
-            "reference",
-            t,
-            cols,
-            src,
-            dict(bad.counts),
-            {"format": "kfgins", **tm.meta(), "time_scale": p.time},
-        )
+        return self._data("reference", t, reference_columns(d[:, 2:11]), src, bad, tm)

@@ -22,8 +22,8 @@ from fusionkit_builtins.readers.common import (
     GpsTimeOptions,
     ImuOptions,
     ImuTracker,
+    NewCounts,
     TimeMapper,
-    counts_delta,
     imu_data,
     resolve_path,
 )
@@ -295,7 +295,7 @@ class RtklibImuReader(BaseReader):
         bad = BadLines(src, p.on_bad_line, p.max_bad_lines)
         tm = TimeMapper(p.time, p.time_origin, src)
         tracker = ImuTracker(src, p.check_units, p.gravity_mps2, "g", p.gap_factor)
-        before: dict[str, int] = {}
+        new_counts = NewCounts(bad)
         first_block = True
         mapping: tuple[float, float, float] | None = None  # (c_first, offset_s, scale_s_per_count)
         meta: dict[str, Any] = {
@@ -347,8 +347,7 @@ class RtklibImuReader(BaseReader):
             acc = d[:, 0:3] * p.gravity_mps2
             gyro = np.deg2rad(d[:, 3:6])
             gaps = tracker.update(t, gyro, acc, blk.lines)
-            counts = counts_delta(bad, before)
-            before = dict(bad.counts)
+            counts = new_counts()
             if gaps:
                 counts["gaps"] = gaps
             if first_block:

@@ -11,7 +11,7 @@ from pydantic import Field
 
 from fusionkit.errors import InputError
 from fusionkit.io import timescale as ts
-from fusionkit.io.csvio import BadLines, check_increasing, iter_numeric_csv
+from fusionkit.io.csvio import BadLines, check_increasing, concat_blocks, iter_numeric_csv
 from fusionkit.nav import earth
 from fusionkit.plugin import Params, StreamData
 from fusionkit_builtins.readers.common import (
@@ -192,8 +192,7 @@ class RtklibPosReader(BaseReader):
                 source=src,
             )
         )
-        d = np.concatenate([b.data for b in blocks])
-        lines = np.concatenate([b.lines for b in blocks])
+        d, lines = concat_blocks(blocks, len(names))
         if calendar:
             t = ts.calendar_to_gpst(
                 d[:, 0].astype(np.int64),
