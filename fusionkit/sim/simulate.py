@@ -794,21 +794,6 @@ class DriveSimulator:
         return SimBlock(imu, gps, odo, mag, ref)
 
 
-def _concat(parts: list[StreamData]) -> StreamData:
-    p0 = parts[0]
-    if len(parts) == 1:
-        return p0
-    cols = {k: np.concatenate([p.columns[k] for p in parts]) for k in p0.columns}
-    return StreamData(
-        p0.stream,
-        np.concatenate([p.t for p in parts]),
-        cols,
-        p0.source,
-        dict(p0.counts),
-        dict(p0.meta),
-    )
-
-
 def _resolve(
     scenario: Scenario | Path | str,
     sensors: SensorsSpec | None,
@@ -845,7 +830,7 @@ def simulate_drive(
     sc, sens, s, source = _resolve(scenario, sensors, seed)
     sim = DriveSimulator(sc, sens, s, source)
     blocks = list(sim.blocks(block_s=max(600.0, sim.traj.duration_s + 1.0)))
-    parts = {k: _concat([getattr(b, k) for b in blocks]) for k in FILE_NAMES}
+    parts = {k: StreamData.concat([getattr(b, k) for b in blocks]) for k in FILE_NAMES}
     tw = sim._whole
     incr = {}
     if tw is not None:
