@@ -21,6 +21,26 @@ def _cli(capsys, *argv):
     return code, out, err
 
 
+def _add_fake(site):
+    """fakedist 1.0: plugin 'fake' with the damping component fake_gain."""
+    site.add(
+        "fakedist",
+        "1.0",
+        {"fake": "fakedist_plugin"},
+        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
+    )
+
+
+def _add_broken(site):
+    """fakebroken 0.3: plugin 'broken', whose module fails to import."""
+    site.add(
+        "fakebroken",
+        "0.3",
+        {"broken": "fakebroken_plugin"},
+        {"fakebroken_plugin": "raise ImportError('needs libbaro')\n"},
+    )
+
+
 def test_entry_points_are_discovered_without_plugins_argument(site):
     site.add(
         "fakedist",
@@ -39,12 +59,7 @@ def test_entry_points_are_discovered_without_plugins_argument(site):
 
 
 def test_the_cli_lists_the_fake_distribution(site, capsys):
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_fake(site)
     code, out, _ = _cli(capsys, "plugins", "--json")
     assert code == 0
     rows = [r for r in json.loads(out)["components"] if r["name"] == "fake_gain"]
@@ -63,12 +78,7 @@ def test_the_cli_lists_the_fake_distribution(site, capsys):
 
 
 def test_a_config_can_use_the_fake_plugin(site, tmp_path):
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_fake(site)
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
         "inputs:\n  simulate: {scenario: s.yaml}\npipeline:\n  damping:\n    name: fake_gain\n"
@@ -249,18 +259,8 @@ def test_a_hook_returning_a_single_record_instead_of_a_list(site):
 
 # --- the block-list ----------------------------------------------------------------------------------
 def test_disable_skips_loading_entirely(site):
-    site.add(
-        "fakebroken",
-        "0.3",
-        {"broken": "fakebroken_plugin"},
-        {"fakebroken_plugin": "raise ImportError('needs libbaro')\n"},
-    )
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_broken(site)
+    _add_fake(site)
     pm = get_plugin_manager(disable=["broken", "fake"])
     assert pm.get_plugin("broken") is None and pm.get_plugin("fake") is None
     assert "fakedist_plugin" not in sys.modules and "fakebroken_plugin" not in sys.modules  # never imported
@@ -269,12 +269,7 @@ def test_disable_skips_loading_entirely(site):
 
 
 def test_registry_cache_is_per_block_list(site):
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_fake(site)
     assert get_registry(disable=["fake"]) is get_registry(disable=["no:fake", " fake "])
     assert get_registry() is not get_registry(disable=["fake"])
     assert "fake_gain" in get_registry().names("damping")
@@ -283,18 +278,8 @@ def test_registry_cache_is_per_block_list(site):
 
 @pytest.mark.parametrize("flags", [["--disable", "broken"], ["-p", "no:broken"]])
 def test_cli_block_list_flags(site, capsys, flags):
-    site.add(
-        "fakebroken",
-        "0.3",
-        {"broken": "fakebroken_plugin"},
-        {"fakebroken_plugin": "raise ImportError('needs libbaro')\n"},
-    )
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_broken(site)
+    _add_fake(site)
     assert _cli(capsys, "plugins", "--json")[0] == 2
     code, out, err = _cli(capsys, "plugins", "--json", *flags)
     assert (code, err) == (0, "")
@@ -304,18 +289,8 @@ def test_cli_block_list_flags(site, capsys, flags):
 
 
 def test_config_block_list(site, tmp_path, monkeypatch, capsys):
-    site.add(
-        "fakebroken",
-        "0.3",
-        {"broken": "fakebroken_plugin"},
-        {"fakebroken_plugin": "raise ImportError('needs libbaro')\n"},
-    )
-    site.add(
-        "fakedist",
-        "1.0",
-        {"fake": "fakedist_plugin"},
-        {"fakedist_plugin": plugin_source(("damping", "fake_gain"))},
-    )
+    _add_broken(site)
+    _add_fake(site)
     monkeypatch.chdir(tmp_path)
     (tmp_path / "c.yaml").write_text(
         "inputs:\n  simulate: {scenario: s.yaml}\npipeline:\n  damping: {name: fake_gain}\n"
