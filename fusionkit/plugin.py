@@ -181,7 +181,7 @@ class BuildContext:
     reach it, as in a real system.
     """
 
-    sensors: SensorsSpec | Any = None
+    sensors: SensorsSpec | None = None
     base_dir: Path = field(default_factory=Path.cwd)
     seed: int = 0
     stream: str = ""
@@ -330,17 +330,18 @@ class Measurement:
 
 @dataclass
 class EpochInfo:
-    """What a damping policy sees at each aiding epoch (never per IMU sample).
+    """What a damping policy sees at each filter epoch (never per IMU sample).
 
     Attributes
     ----------
     t : float          epoch time [s]
-    mode : str         regime of the epoch being entered: ``FINE``, ``NAV`` or ``PRED``
-    gps_available : bool   a GPS fix will be applied (present, enough satellites, not withheld)
-    f_h_mps2 : float   mean horizontal specific force magnitude over the last block [m/s^2]
-                       (gravity-free in a level vehicle: the manoeuvre level)
-    f_h_max_mps2 : float   its largest per-sample value over the block
-    turn_rate_radps : float   largest |yaw rate| over the block [rad/s]
+    mode : str         regime for the block that follows: ``FINE``, ``NAV`` or ``PRED``
+    gps_available : bool   a GNSS fix was applied at this epoch
+    f_h_mps2 : float   horizontal magnitude of the block's mean specific force in the nav frame
+                       [m/s^2] (gravity-free in a level vehicle: the manoeuvre level)
+    f_h_max_mps2 : float   the larger of that and the largest per-sample body x-y specific force
+                       of the block [m/s^2]
+    turn_rate_radps : float   largest |yaw rate| (body z) over the block [rad/s]
     speed_mps : float  horizontal speed from the INS [m/s]
     dt : float         length of the block [s]
     """
@@ -437,7 +438,8 @@ class AlignmentResult:
     heading_pending : bool   the heading is not known yet: the navigator takes it from the
                              course over ground of the first GNSS fix (of a source with
                              :attr:`AidingSource.gnss`) whose horizontal speed reaches
-                             ``course_min_speed_mps``, and until then follows the fixes
+                             ``course_min_speed_mps``; until then, after FINE, the INS
+                             follows the fixes (position and velocity reset to each)
     course_min_speed_mps : float   that speed [m/s]
     """
 
@@ -457,7 +459,7 @@ class ErrorModelKernels:
 
     :meth:`ErrorModel.kernels` returns one for the run's IMU noise. The default is built
     from the model's methods; a model with compiled kernels returns its own (the builtin
-    15-state models do: :mod:`fusionkit.nav.kernels`). Every array argument is float64 and
+    15-state models do: :mod:`fusionkit.kernels`). Every array argument is float64 and
     C-contiguous.
 
     Attributes
@@ -524,7 +526,8 @@ class ImuModel(ABC):
         """Simulation: true rates (N, 3) -> measured rates (N, 3).
 
         May be called on consecutive blocks of one drive; the instance keeps the
-        state (drifts, random walks) that makes the blocks continuous.
+        state (drifts, random walks) that makes the blocks continuous. Optional: fusionkit's
+        own simulator corrupts from the ``sensors`` specs and does not call it.
         """
         raise NotImplementedError(f"{type(self).__name__} does not simulate")
 
@@ -557,7 +560,8 @@ class Mechanization(ABC):
         """
 
     def reset(self) -> None:  # noqa: B027 - optional hook, default does nothing
-        """Forget multi-sample history (after a discontinuity such as a data gap)."""
+        """Forget multi-sample history (coning/sculling, the slow-rate group): called when
+        navigation starts, after the alignment."""
 
 
 class ErrorModel(ABC):
@@ -590,7 +594,11 @@ class ErrorModel(ABC):
 
     @abstractmethod
     def control_matrix(self, nav: np.ndarray) -> np.ndarray:
-        """``L`` (n, 4) mapping the control vector into the state derivative."""
+        """``L`` (n, 4) mapping the control vector into the state derivative.
+
+        The navigator evaluates it once per gain pair and run (at the first damped epoch):
+        ``L`` must not change with ``nav`` in a way that matters over a run (the 15-state
+        models' ``L`` is constant)."""
 
     @abstractmethod
     def control_gain(self, k1_per_s: float, k2_per_m: float) -> np.ndarray:
@@ -624,7 +632,7 @@ class ErrorModel(ABC):
         """The operations the navigator calls at every epoch, for the run's ``noise``.
 
         Called once per run. The default wraps the methods above; override it to hand the
-        navigator compiled kernels (``fusionkit.nav.kernels``). Whatever it returns must give
+        navigator compiled kernels (:mod:`fusionkit.kernels`). Whatever it returns must give
         the same numbers as the methods: :func:`fusionkit.testing.check_error_model` checks it.
         A subclass that overrides one of the methods of a model with its own kernels must
         override this too.
@@ -763,8 +771,8 @@ class Alignment(ABC):
 
     @abstractmethod
     def plan(self, imu_head: StreamData) -> tuple[float, float]:
-        """``(t_coarse_end, t_fine_end)`` [s] from the first IMU samples (durations or a
-        stationarity detector)."""
+        """``(t_coarse_end, t_fine_end)``: the end times [s, on the input time scale] of COARSE
+        and FINE, from the first IMU block (fixed durations, or a stationarity detector)."""
 
     @abstractmethod
     def coarse(

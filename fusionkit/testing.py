@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -123,6 +124,9 @@ OPTIONAL_COLUMNS: dict[str, dict[str, tuple[int, ...]]] = {
         "quality": (),
     },
 }
+
+#: What an input stream's name looks like (it is a YAML key: ``inputs.<stream>``).
+_STREAM_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 #: Characters a component name may not contain: it is a YAML key and a ``--set`` path step.
 _BAD_NAME_CHARS = frozenset(".[]=: \t\n")
@@ -389,11 +393,19 @@ def check_component_spec(spec: Any, ctx: BuildContext | None = None, provider: s
             f"fusionkit.plugin.{interface.__name__}",
         )
     if spec.slot == "aiding":
-        stream = getattr(type(component), "stream", "")
-        if stream not in ("", *STREAMS):
+        stream = component.stream
+        if stream == "reference" or not (stream == "" or _STREAM_NAME.fullmatch(str(stream))):
             _fail(
                 who,
-                f"stream {stream!r} is not one of {', '.join(STREAMS)} (or '' for pseudo-measurements)",
+                f"stream {stream!r} is not an input stream name: one of {', '.join(STREAMS[:-1])}, a "
+                "stream a reader declares (lowercase, [a-z][a-z0-9_]*), or '' for pseudo-measurements",
+            )
+        declared = getattr(spec.factory, "stream", "")
+        if declared != stream:
+            _fail(
+                who,
+                f"the factory declares stream {declared!r} but builds a source of stream {stream!r}: the "
+                "engine binds the stream before the source exists, so register the class itself",
             )
         if getattr(component, "role", "update") not in ("update", "damping"):
             _fail(who, f"role {component.role!r}, expected 'update' or 'damping'")
@@ -676,9 +688,15 @@ def _check_kernels(
     if not (np.allclose(gcal, gb, rtol=0, atol=1e-15) and np.allclose(acal, ab, rtol=0, atol=1e-15)):
         _fail(who, "kernels().feedback does not add the sensor-error estimate to the calibration")
     gcal, acal = np.zeros(3), np.zeros(3)
-    mx, _ = k.move_sensor_errors(nav, x.copy(), np.array(P0, dtype=np.float64), gcal, acal)
-    if _as_array(who, "kernels().move_sensor_errors() x", np.asarray(mx), (n,)).shape != (n,):
-        pass
+    mx, mP = k.move_sensor_errors(nav, x.copy(), np.array(P0, dtype=np.float64), gcal, acal)
+    gb, ab = model.sensor_errors(nav, x)
+    want_x, want_P = model.reset_sensor_states(x, P0) if (gb.any() or ab.any()) else (x, P0)
+    mx = _as_array(who, "kernels().move_sensor_errors() x", np.asarray(mx, dtype=np.float64), (n,))
+    mP = _as_array(who, "kernels().move_sensor_errors() P", np.asarray(mP, dtype=np.float64), (n, n))
+    if not (np.allclose(mx, want_x, rtol=0, atol=1e-15) and np.allclose(mP, want_P, rtol=1e-12, atol=0)):
+        _fail(who, "kernels().move_sensor_errors leaves x or P differently from reset_sensor_states()")
+    if not (np.allclose(gcal, gb, rtol=0, atol=1e-15) and np.allclose(acal, ab, rtol=0, atol=1e-15)):
+        _fail(who, "kernels().move_sensor_errors does not add the sensor-error estimate to the calibration")
 
 
 # --- damping policies ---------------------------------------------------------------------------------
@@ -757,8 +775,6 @@ def check_reader(
     who = _label("reader", reader, name)
     if not isinstance(reader, Reader):
         _fail(who, "is not a fusionkit.plugin.Reader")
-    if stream not in STREAMS:
-        _fail(who, f"stream {stream!r} is not one of {', '.join(STREAMS)}")
     if stream not in reader.streams:
         _fail(who, f"does not carry stream {stream!r} (streams = {reader.streams})")
     path = Path(path)

@@ -332,6 +332,8 @@ class Navigator:
                     rec.counts["gps_used"] += 1
         ctx.dt_extrap = 0.0
         for key, src in self.pseudo:
+            if src.active_modes is not None and ctx.mode not in src.active_modes:
+                continue
             meas = src.measure(0, self.nav, model, ctx)
             if meas is not None:
                 ekf.update(meas, key, False)

@@ -94,9 +94,11 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
         report["metrics"] = evaluate(out.trajectory(), ref, windows)
     report["runtime_s"] = round(time.perf_counter() - t0, 3)
     report["imu_samples_per_s"] = round(report["counts"]["imu_samples"] / max(report["runtime_s"], 1e-9))
-    for extra in pm.hook.fusionkit_report_extra(report=report):
+    # each plugin's entries under its own name, so that two plugins' keys cannot collide
+    for impl in reversed(pm.hook.fusionkit_report_extra.get_hookimpls()):
+        extra = impl.function(report=report)
         if extra:
-            report.setdefault("extra", {}).update(extra)
+            report.setdefault("extra", {})[impl.plugin_name] = extra
     if out_dir is not None:
         write_run_dir(out_dir, loaded, rec, inputs.files, report, argv)
     pm.hook.fusionkit_run_finished(report=report, out_dir=out_dir)

@@ -16,7 +16,7 @@ Normal gravity
 Rates (eq. 4)
     ``omega_ie_n = [w_e cos lat, 0, -w_e sin lat]`` and
     ``omega_en_n = [V_E/(R_P+h), -V_N/(R_M+h), -V_E tan(lat)/(R_P+h)]``; the
-    paper prints the D component with the wrong sign (see paper-notes).
+    paper prints the D component with the wrong sign (docs/paper-errata.md, 2).
 Positions
     Geodetic ``(lat, lon, h)`` in radians and metres, ECEF in metres, local NED
     relative to a reference point (exact, through ECEF).

@@ -410,7 +410,7 @@ class MagnetometerSpec(BaseModel):
 # Table I (deterministic errors) and Table II (stochastic), as read in docs/sensors.md.
 _T1_ACC_BIAS_MPS2 = (-7.17e-3, 7.506e-3, 8.25e-2)
 _T1_ACC_SCALE = (-1.03e-3, -4.49e-3, -5.88e-3)
-_T1_GYRO_DRIFT_DPS = (9e-3, 5.075e-3, 6.515e-3)  # printed "rad/s", read as deg/s (paper-notes)
+_T1_GYRO_DRIFT_DPS = (9e-3, 5.075e-3, 6.515e-3)  # printed "rad/s", read as deg/s (docs/paper-errata.md, 14)
 _T1_GYRO_SCALE = (-6.493e-3, -4.99e-3, 1.72e-2)
 _T2_ACC_WHITE = (6.14e-4, 7.34e-4, 2.18e-3)  # Allan deviation at tau = 1 s: m/s^2/sqrt(Hz)
 _T2_ACC_RW = (6.48e-4, 5.73e-4, 1.94e-3)  # bias random walk, m/s^2 per sqrt(h)

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from fusionkit._jit import strapdown as _ks
+from fusionkit import kernels
 from fusionkit.nav import strapdown
 from fusionkit.plugin import BuildContext, ComponentSpec, Mechanization, Params, hookimpl
 
@@ -77,7 +77,7 @@ class StancicDualRate(Mechanization):
             # the navigator's hot path: arrays already float64 and C-contiguous, so call the
             # compiled kernel without the checks of strapdown.propagate (same arithmetic)
             nav_end = np.empty(10)
-            status = _ks.propagate_kernel(
+            status = kernels.propagate_kernel(
                 nav, dt, dtheta_b, dvel_b, out, True, self._carry, self._order, self._ratio,
                 self._hold, nav_end,
             )

@@ -36,7 +36,7 @@ from fusionkit.plugin import (
 )
 from pydantic import Field
 
-__all__ = ["BaroCsvParams", "BaroCsv", "BarometerParams", "Barometer"]
+__all__ = ["BaroCsv", "BaroCsvParams", "Barometer", "BarometerParams"]
 
 
 class BaroCsvParams(Params):

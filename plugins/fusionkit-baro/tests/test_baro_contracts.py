@@ -19,8 +19,10 @@ import fusionkit_baro.plugin
 def test_every_record_meets_the_component_contract(fk_build_context):
     specs = check_plugin(fusionkit_baro.plugin, fk_build_context)
     assert sorted((s.slot, s.name) for s in specs) == [
+        ("aiding", "barometer"),
         ("aiding", "constant_height"),
         ("damping", "constant_gain"),
+        ("reader", "baro_csv"),
     ]
 
 
