@@ -343,9 +343,11 @@ class Navigator:
         # 3. feedback of the estimate into the INS (reset), or of its sensor part only (output)
         if self.feedback == "reset":
             self.nav, ekf.x, ekf.P = self.k.feedback(self.nav, ekf.x, ekf.P, self.gyro_cal, self.acc_cal)
+            # the sensor states are reset: the whole sensor-error estimate is in the calibration
+            self._bias = (self.gyro_cal, self.acc_cal)
         else:
             ekf.x, ekf.P = self.k.move_sensor_errors(self.nav, ekf.x, ekf.P, self.gyro_cal, self.acc_cal)
-        self._bias = None
+            self._bias = None
         # regime for the rows that follow
         if self.mode != FINE:
             # NAV while the last GPS epoch was applied; PRED from a GPS epoch that was not (absent,
@@ -363,7 +365,9 @@ class Navigator:
         u = self.control.step(self.mode, dt_e, f_n, st, gps_applied, self.nav, ekf, ctx)
         if u is not None:
             self.nav = apply_control(self.nav, u, dt_e)
-        rec.state_row(t_state, ekf.x, ekf.P)
+            self._bias = None  # the loop moved the estimate
+        if rec.keep_states:
+            rec.state_row(t_state, ekf.x, ekf.P)
         if dt_e > 0:
             self.t_last = t_state
         st[:] = 0.0

@@ -48,6 +48,9 @@ class EpochScheduler:
         self.s = np.concatenate(ev_s)[order]
         self.k = np.concatenate(ev_k)[order]
         self.withheld = np.concatenate(ev_w)[order]
+        # Python scalars for the per-epoch cursor (no numpy scalar conversions in the loop)
+        self._rows = list(zip(self.s.tolist(), self.k.tolist(), self.t.tolist(), self.withheld.tolist()))
+        self._t = self.t.tolist()
         self.ptr = 0
 
     def skip_until(self, t: float) -> int:
@@ -64,23 +67,23 @@ class EpochScheduler:
         they cost no epoch (a magnetometer used only in FINE, say)."""
         t_grid = t_last + self.prop_dt
         name = MODES[mode]
-        n = len(self.t)
+        n = len(self._t)
         while self.ptr < n:
-            active = self.modes[self.s[self.ptr]]
+            active = self.modes[self._rows[self.ptr][0]]
             if active is None or name in active:
                 break
             self.ptr += 1
         if self.ptr < n:
-            t_ev = float(self.t[self.ptr])
+            t_ev = self._t[self.ptr]
             return t_ev if t_ev <= t_last + 1.5 * self.prop_dt else t_grid
         return t_grid
 
     def pop_due(self, t_epoch: float) -> tuple[int, int, float, bool] | None:
         """The next epoch at or before ``t_epoch``: ``(source index, k, time, withheld)``, or None."""
         p = self.ptr
-        if p < len(self.t) and self.t[p] <= t_epoch + T_TOL:
+        if p < len(self._t) and self._t[p] <= t_epoch + T_TOL:
             self.ptr = p + 1
-            return int(self.s[p]), int(self.k[p]), float(self.t[p]), bool(self.withheld[p])
+            return self._rows[p]
         return None
 
 
