@@ -110,3 +110,51 @@ def test_import_linter_contract():
     proc = subprocess.run([str(exe)], capture_output=True, text=True, cwd=str(ROOT), timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "The core never imports the builtin plugins KEPT" in proc.stdout
+    assert "Builtin plugins use only the plugin API" in proc.stdout
+
+
+PLUGIN_SOURCES = [
+    ROOT / "plugins" / "fusionkit_builtins",
+    ROOT / "plugins" / "fusionkit-baro" / "fusionkit_baro",
+]
+
+
+def _private_fusionkit_imports(tree: ast.AST) -> list[tuple[int, str]]:
+    """``from fusionkit.x import _name`` and ``import fusionkit._x``: what a plugin must not use."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "fusionkit":
+            if any(part.startswith("_") for part in node.module.split(".")):
+                found.append((node.lineno, node.module))
+            found += [(node.lineno, f"{node.module}.{a.name}") for a in node.names if a.name.startswith("_")]
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                parts = a.name.split(".")
+                if parts[0] == "fusionkit" and any(p.startswith("_") for p in parts):
+                    found.append((node.lineno, a.name))
+    return found
+
+
+def test_plugins_import_no_private_fusionkit_name():
+    """The builtins and the template are plugins like a third party's: no fusionkit._jit, no _names."""
+    offenders, checked = [], 0
+    for root in PLUGIN_SOURCES:
+        for path in sorted(root.rglob("*.py")):
+            checked += 1
+            for line, name in _private_fusionkit_imports(ast.parse(path.read_text(encoding="utf-8"))):
+                offenders.append(f"{path.relative_to(ROOT)}:{line}: imports {name}")
+    assert checked > 15
+    assert offenders == []
+
+
+def test_the_private_import_scan_would_catch_one():
+    src = (
+        "from fusionkit._jit import strapdown\n"
+        "from fusionkit.nav.errormodel import _nav\n"
+        "import fusionkit._jit.kalman\n"
+    )
+    assert [n for _, n in _private_fusionkit_imports(ast.parse(src))] == [
+        "fusionkit._jit",
+        "fusionkit.nav.errormodel._nav",
+        "fusionkit._jit.kalman",
+    ]
