@@ -54,7 +54,7 @@ def predict(
     ----------
     x : (n,), P : (n, n), Phi : (n, n), Qd : (n, n)
     L : (n, p), optional
-        The *discrete* input matrix (``Gamma``, :func:`fusionkit.nav.errormodel.discrete_control`).
+        The *discrete* input matrix (e.g. ``L dt`` for a control held over the step).
     u : (p,), optional
         Control held over the interval (``u = -K_u x_hat``), treated as known.
 
