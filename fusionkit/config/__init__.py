@@ -1,24 +1,7 @@
 """The config layer: YAML with line numbers (:mod:`fusionkit.config.yamlio`) -> validated model
-(:mod:`fusionkit.config.loader`)."""
+(:mod:`fusionkit.config.loader`, whose public names are importable from here)."""
 
-from fusionkit.config.loader import (
-    DEFAULT_FORMAT,
-    LoadedConfig,
-    config_model,
-    load_config,
-    registry_for,
-    resolve,
-    resolve_document,
-    validate_data,
-)
+from fusionkit.config import loader
+from fusionkit.config.loader import *  # noqa: F403 - the loader's public names, listed once there
 
-__all__ = [
-    "DEFAULT_FORMAT",
-    "LoadedConfig",
-    "resolve",
-    "resolve_document",
-    "registry_for",
-    "config_model",
-    "load_config",
-    "validate_data",
-]
+__all__ = list(loader.__all__)
