@@ -29,29 +29,35 @@ def njit(func: F) -> F:
 
     With ``FUSIONKIT_JIT=0`` the Python function is returned unchanged, so the
     same source runs (slowly) as plain Python/numpy: this is the reference the
-    compiled path is tested against.
+    compiled path is tested against. ``wrapper.dispatcher()`` returns the numba
+    dispatcher itself (what numba-compiled callers need; :mod:`fusionkit.kernels` hands
+    out these).
     """
     if not JIT_ENABLED:
         return func
     compiled: list[Any] = []
 
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+    def dispatcher() -> Any:
+        """The numba dispatcher of ``func``, created on the first request (imports numba)."""
         if not compiled:
             import sys
 
             import numba
 
-            dispatcher = numba.njit(cache=True, nogil=True)(func)
-            compiled.append(dispatcher)
+            compiled.append(numba.njit(cache=True, nogil=True)(func))
             # callers that look the kernel up on its module (``_k.kernel(...)``) get the
             # dispatcher itself from now on: no Python wrapper in the hot path
             module = sys.modules.get(func.__module__)
             if module is not None and getattr(module, func.__name__, None) is wrapper:
-                setattr(module, func.__name__, dispatcher)
-        return compiled[0](*args, **kwargs)
+                setattr(module, func.__name__, compiled[0])
+        return compiled[0]
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        return (compiled[0] if compiled else dispatcher())(*args, **kwargs)
 
     wrapper.__name__ = func.__name__
     wrapper.__doc__ = func.__doc__
     wrapper.__wrapped__ = func  # type: ignore[attr-defined]
     wrapper.py_func = func  # type: ignore[attr-defined]
+    wrapper.dispatcher = dispatcher  # type: ignore[attr-defined]
     return wrapper  # type: ignore[return-value]
