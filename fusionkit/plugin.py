@@ -457,8 +457,8 @@ class ErrorModelKernels:
 
     :meth:`ErrorModel.kernels` returns one for the run's IMU noise. The default is built
     from the model's methods; a model with compiled kernels returns its own (the builtin
-    15-state models do: :mod:`fusionkit.nav.kernels`). Every array argument is float64 and
-    C-contiguous.
+    15-state models do, from the public kernels :mod:`fusionkit.kernels`, also
+    ``fusionkit.plugin.kernels``). Every array argument is float64 and C-contiguous.
 
     Attributes
     ----------
@@ -624,7 +624,9 @@ class ErrorModel(ABC):
         """The operations the navigator calls at every epoch, for the run's ``noise``.
 
         Called once per run. The default wraps the methods above; override it to hand the
-        navigator compiled kernels (``fusionkit.nav.kernels``). Whatever it returns must give
+        navigator compiled kernels (``fusionkit.plugin.kernels``: closures over
+        ``fill_system`` and ``discretize_taylor`` for a 15-state model of that layout,
+        ``correct_nav``, ``reset_core_states``). Whatever it returns must give
         the same numbers as the methods: :func:`fusionkit.testing.check_error_model` checks it.
         A subclass that overrides one of the methods of a model with its own kernels must
         override this too.

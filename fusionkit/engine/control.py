@@ -79,7 +79,7 @@ class DampingController:
     ) -> np.ndarray | None:
         """The control ``u`` (4,) to apply over the next block, or None; updates ``ekf``'s loop.
 
-        ``stats`` are the block statistics of :func:`fusionkit.nav.kernels.compensate_increments`
+        ``stats`` are the block statistics of :func:`fusionkit.kernels.compensate_increments`
         (largest |yaw rate| at 5, largest horizontal specific force at 9).
         """
         t = ctx.t

@@ -431,6 +431,27 @@ def test_the_error_model_copy_hands_the_navigator_compiled_kernels(installed, fk
             assert isinstance(fn, Dispatcher), fn
 
 
+def test_a_plugins_own_njit_code_can_call_the_public_kernels():
+    """The gap this proof found: ``fusionkit.kernels`` handed out fusionkit._jit's lazy Python
+    wrappers, which numba code cannot call (and which stayed in a plugin's hot path)."""
+    from fusionkit.plugin import kernels, njit
+
+    def corrected_speed(nav: np.ndarray, x: np.ndarray) -> float:
+        out = kernels.correct_nav(nav, x)
+        return math.hypot(out[3], out[4])
+
+    compiled = njit(corrected_speed)
+    nav = nav_state()
+    x = np.zeros(15)
+    x[0:2] = [0.5, -0.25]
+    want = math.hypot(nav[3] - 0.5, nav[4] + 0.25)
+    assert compiled(nav, x) == pytest.approx(want, rel=1e-15)
+    if JIT:
+        from numba.core.dispatcher import Dispatcher
+
+        assert isinstance(compiled.dispatcher(), Dispatcher)
+
+
 def _navigator_seconds_per_epoch(overrides: list[str], inputs: Any) -> float:
     """CPU seconds per filter epoch of the navigator alone (no files) on already loaded inputs."""
     from fusionkit.config.loader import load_config
