@@ -40,7 +40,7 @@ def bench_navigator(duration_s: float, overrides: list[str] | None = None) -> di
     from fusionkit.config.loader import load_config
     from fusionkit.engine.pipeline import Navigator, _outage_windows, _Output, assemble, load_inputs
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     cfg_path = root / "configs" / "bench.yaml"
 
     def prepared(sets: list[str]) -> tuple[Any, Any, Any]:
