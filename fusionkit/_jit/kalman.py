@@ -1,17 +1,15 @@
 """Compiled kernels of the error-state filter: the 15-state system matrices and the EKF epoch.
 
-Each kernel is written as explicit loops over float64 arrays and is self-contained
-(a kernel compiled by :func:`fusionkit._jit.njit` cannot call another lazily
-compiled one), so the matrix products are spelled out in place. The public numpy
-API lives in :mod:`fusionkit.nav.errormodel` and :mod:`fusionkit.nav.kalman`; the tests hold
-every kernel equal to that API and to its own plain-Python twin (``kernel.py_func``).
+Each kernel is written as explicit loops over float64 arrays, the matrix products spelled
+out in place. The public numpy API lives in :mod:`fusionkit.nav.errormodel` and
+:mod:`fusionkit.nav.kalman`; the tests hold every kernel equal to that API and to its own
+plain-Python twin (``kernel.py_func``).
 
-The Earth terms (radii of eq. 5, WGS-84 normal gravity and its gradients) and the
-quaternion-to-DCM conversion are evaluated inline here: the numpy functions of
-:mod:`fusionkit.nav.earth` and :mod:`fusionkit.nav.attitude` cost several microseconds per
-scalar call, more than this whole kernel. The formulas are the same (the constants
-are imported from :mod:`fusionkit.nav.earth`) and ``tests/filter`` checks them against
-those modules to 1e-12.
+The Earth terms (radii of eq. 5, WGS-84 normal gravity and its height derivative) and the
+quaternion algebra come from the compiled primitives of :mod:`fusionkit._jit.geo` (the numpy
+functions of :mod:`fusionkit.nav.earth` and :mod:`fusionkit.nav.attitude` cost several
+microseconds per scalar call, more than this whole kernel); the latitude derivatives that only
+the error model needs are written here. ``tests/filter`` checks them against those modules.
 
 State order (15): ``dVn dVe dVd phiN phiE phiD wdrN wdrE wdrD dlat dlon dh BN BE BD``.
 """
@@ -23,13 +21,21 @@ import math
 import numpy as np
 
 from fusionkit._jit import njit
+from fusionkit._jit.geo import (
+    dcm_from_quat,
+    ellipsoid_w2_sin2,
+    gravity_height,
+    quat_from_rotvec,
+    quat_mul,
+    radii_w2,
+    somigliana,
+)
 from fusionkit.constants import (
     A_WGS84,
     E2_WGS84,
     F_WGS84,
     G_EQUATOR,
     K_SOMIGLIANA,
-    M_WGS84,
     OMEGA_IE,
 )
 
@@ -40,7 +46,6 @@ _E2 = E2_WGS84
 _F = F_WGS84
 _GE = G_EQUATOR
 _KS = K_SOMIGLIANA
-_M = M_WGS84
 _W = OMEGA_IE
 
 
@@ -86,18 +91,16 @@ def fill_system(
     c = math.cos(lat)
     t = s / c
     s2 = s * s
-    w2 = 1.0 - _E2 * s2
+    w2 = ellipsoid_w2_sin2(s2)
     w = math.sqrt(w2)
-    r_p = _A / w
-    r_m = _A * (1.0 - _E2) / (w2 * w)
+    r_m, r_p = radii_w2(w2)
     rm = r_m + h
     rp = r_p + h
     # WGS-84 normal gravity (earth.gravity) and its gradients
-    g0 = _GE * (1.0 + _KS * s2) / w
-    lin = 2.0 / _A * (1.0 + _F + _M - 2.0 * _F * s2)
-    corr = 1.0 - lin * h + 3.0 * h * h / (_A * _A)
+    g0 = somigliana(s2, w)
+    corr, dcorr_dh = gravity_height(s2, h)
     g = g0 * corr
-    dgdh = g0 * (-lin + 6.0 * h / (_A * _A))
+    dgdh = g0 * dcorr_dh
     if full:
         dg0 = _GE * (_KS / w + (1.0 + _KS * s2) * _E2 / (2.0 * w2 * w))
         dgdlat = (dg0 * corr + g0 * 4.0 * _F * h / _A) * 2.0 * s * c
@@ -178,21 +181,7 @@ def fill_system(
     F[10, 9] = ve * t / (rp * c) - ve / (rp * rp * c) * drp
     F[10, 11] = -ve / (rp * rp * c)
     # sensor errors
-    qw = nav[6]
-    qx = nav[7]
-    qy = nav[8]
-    qz = nav[9]
-    nq = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
-    C = np.empty((3, 3))
-    C[0, 0] = (qw * qw + qx * qx - qy * qy - qz * qz) * nq
-    C[0, 1] = 2.0 * (qx * qy - qw * qz) * nq
-    C[0, 2] = 2.0 * (qx * qz + qw * qy) * nq
-    C[1, 0] = 2.0 * (qx * qy + qw * qz) * nq
-    C[1, 1] = (qw * qw - qx * qx + qy * qy - qz * qz) * nq
-    C[1, 2] = 2.0 * (qy * qz - qw * qx) * nq
-    C[2, 0] = 2.0 * (qx * qz - qw * qy) * nq
-    C[2, 1] = 2.0 * (qy * qz + qw * qx) * nq
-    C[2, 2] = (qw * qw - qx * qx - qy * qy + qz * qz) * nq
+    C = dcm_from_quat(nav[6:10])
     for i in range(3):
         F[6 + i, 6 + i] = -qpack[4, i]
         if body_frame:
@@ -501,28 +490,8 @@ def correct_nav(nav: np.ndarray, x: np.ndarray) -> np.ndarray:
     out[3] = nav[3] - x[0]
     out[4] = nav[4] - x[1]
     out[5] = nav[5] - x[2]
-    p0 = x[3]
-    p1 = x[4]
-    p2 = x[5]
-    a2 = p0 * p0 + p1 * p1 + p2 * p2
-    if a2 < 1e-6:
-        rw = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-        k = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
-    else:
-        a = math.sqrt(a2)
-        rw = math.cos(0.5 * a)
-        k = math.sin(0.5 * a) / a
-    rx = k * p0
-    ry = k * p1
-    rz = k * p2
-    qw = nav[6]
-    qx = nav[7]
-    qy = nav[8]
-    qz = nav[9]
-    ow = rw * qw - rx * qx - ry * qy - rz * qz
-    ox = rw * qx + rx * qw + ry * qz - rz * qy
-    oy = rw * qy - rx * qz + ry * qw + rz * qx
-    oz = rw * qz + rx * qy - ry * qx + rz * qw
+    rw, rx, ry, rz = quat_from_rotvec(x[3], x[4], x[5], 1e-6)
+    ow, ox, oy, oz = quat_mul(rw, rx, ry, rz, nav[6], nav[7], nav[8], nav[9])
     nrm = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
     if ow < 0.0:
         nrm = -nrm

@@ -11,23 +11,9 @@ import math
 import numpy as np
 
 from fusionkit._jit import njit
+from fusionkit._jit.geo import dcm_from_quat1
 
-
-@njit
-def dcm_from_quat1(q: np.ndarray) -> np.ndarray:
-    """``dcm_nb`` (3, 3) of one scalar-first unit quaternion (4,)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    out = np.empty((3, 3))
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[0, 1] = 2.0 * (x * y - w * z)
-    out[0, 2] = 2.0 * (x * z + w * y)
-    out[1, 0] = 2.0 * (x * y + w * z)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[1, 2] = 2.0 * (y * z - w * x)
-    out[2, 0] = 2.0 * (x * z - w * y)
-    out[2, 1] = 2.0 * (y * z + w * x)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-    return out
+__all__ = ["compensate_increments", "dcm_from_quat1", "epoch_prep", "reset_core_states"]
 
 
 @njit
@@ -104,18 +90,7 @@ def epoch_prep(
     in place to the block's mean specific force when the block has samples (``stats`` as filled by
     :func:`compensate_increments`).
     """
-    # the body of dcm_from_quat1, inlined: kernels behind the lazy decorator cannot call each other
-    w, x, y, z = nav[6], nav[7], nav[8], nav[9]
-    dcm = np.empty((3, 3))
-    dcm[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    dcm[0, 1] = 2.0 * (x * y - w * z)
-    dcm[0, 2] = 2.0 * (x * z + w * y)
-    dcm[1, 0] = 2.0 * (x * y + w * z)
-    dcm[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    dcm[1, 2] = 2.0 * (y * z - w * x)
-    dcm[2, 0] = 2.0 * (x * z - w * y)
-    dcm[2, 1] = 2.0 * (y * z + w * x)
-    dcm[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    dcm = dcm_from_quat1(nav[6:10])
     if stats[3] > 0.0:
         for a in range(3):
             f_b[a] = stats[a] / stats[3]

@@ -16,15 +16,15 @@ import math
 import numpy as np
 
 from fusionkit._jit import njit
-from fusionkit.constants import (
-    A_WGS84,
-    E2_WGS84,
-    F_WGS84,
-    G_EQUATOR,
-    K_SOMIGLIANA,
-    M_WGS84,
-    OMEGA_IE,
+from fusionkit._jit.geo import (
+    ellipsoid_w2,
+    gravity_height,
+    quat_from_rotvec,
+    quat_mul,
+    radii_w2,
+    somigliana,
 )
+from fusionkit.constants import A_WGS84, OMEGA_IE
 
 #: Length of the carry vector (multi-sample history and slow-rate terms).
 CARRY_SIZE = 40
@@ -182,10 +182,8 @@ def propagate_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purpose
             latm = lat + vn * half * irm
             sl = math.sin(latm)
             cl = math.cos(latm)
-            w2 = 1.0 - E2_WGS84 * sl * sl
-            w = math.sqrt(w2)
-            rp = A_WGS84 / w
-            rm = A_WGS84 * (1.0 - E2_WGS84) / (w2 * w)
+            w2 = ellipsoid_w2(sl)
+            rm, rp = radii_w2(w2)
             irm = 1.0 / (rm + hm)
             irp = 1.0 / (rp + hm)
             irpc = irp / cl
@@ -201,12 +199,7 @@ def propagate_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purpose
             wc_e = wen_e
             wc_d = 2.0 * wie_d + wen_d
             s2 = sl * sl
-            g = G_EQUATOR * (1.0 + K_SOMIGLIANA * s2) / w
-            g = g * (
-                1.0
-                - 2.0 / A_WGS84 * (1.0 + F_WGS84 + M_WGS84 - 2.0 * F_WGS84 * s2) * hm
-                + 3.0 * hm * hm / (A_WGS84 * A_WGS84)
-            )
+            g = somigliana(s2, math.sqrt(w2)) * gravity_height(s2, hm)[0]
             acg_n = -(wc_e * vmd - wc_d * vme)
             acg_e = -(wc_d * vmn - wc_n * vmd)
             acg_d = g - (wc_n * vme - wc_e * vmn)
@@ -277,37 +270,11 @@ def propagate_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purpose
         vd = vd1
 
         # ---- attitude: eq. 1 (body increment) then eq. 2 (nav-frame rotation) ----
-        p2 = px * px + py * py + pz * pz
-        if p2 < SMALL2:
-            bw = 1.0 - p2 / 8.0 + p2 * p2 / 384.0
-            bs = 0.5 - p2 / 48.0 + p2 * p2 / 3840.0
-        else:
-            pn = math.sqrt(p2)
-            bw = math.cos(0.5 * pn)
-            bs = math.sin(0.5 * pn) / pn
-        bx = bs * px
-        by = bs * py
-        bz = bs * pz
-        nw = qw * bw - qx * bx - qy * by - qz * bz
-        nx = qw * bx + qx * bw + qy * bz - qz * by
-        ny = qw * by - qx * bz + qy * bw + qz * bx
-        nz = qw * bz + qx * by - qy * bx + qz * bw
-        z2 = zx * zx + zy * zy + zz * zz
-        if z2 < SMALL2:
-            mw = 1.0 - z2 / 8.0 + z2 * z2 / 384.0
-            ms = -(0.5 - z2 / 48.0 + z2 * z2 / 3840.0)
-        else:
-            zn = math.sqrt(z2)
-            mw = math.cos(0.5 * zn)
-            ms = -math.sin(0.5 * zn) / zn
-        # dm = conj(exp(1/2 zeta)) = [mw, ms zeta]
-        mx = ms * zx
-        my = ms * zy
-        mz = ms * zz
-        qw = mw * nw - mx * nx - my * ny - mz * nz
-        qx = mw * nx + mx * nw + my * nz - mz * ny
-        qy = mw * ny - mx * nz + my * nw + mz * nx
-        qz = mw * nz + mx * ny - my * nx + mz * nw
+        bw, bx, by, bz = quat_from_rotvec(px, py, pz, SMALL2)
+        nw, nx, ny, nz = quat_mul(qw, qx, qy, qz, bw, bx, by, bz)
+        # dm = conj(exp(1/2 zeta)) (negating k zeta is negating k, bit for bit)
+        mw, mx, my, mz = quat_from_rotvec(zx, zy, zz, SMALL2)
+        qw, qx, qy, qz = quat_mul(mw, -mx, -my, -mz, nw, nx, ny, nz)
         sc = 1.5 - 0.5 * (qw * qw + qx * qx + qy * qy + qz * qz)
         qw *= sc
         qx *= sc
