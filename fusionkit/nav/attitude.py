@@ -46,6 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from fusionkit._jit import geo as _geo
+from fusionkit._jit import plain
+
 __all__ = [
     "dcm_from_euler",
     "dcm_from_quat",
@@ -64,6 +67,10 @@ __all__ = [
     "skew",
     "wrap_angle",
 ]
+
+# The compiled kernels' arithmetic-only sources, which broadcast over arrays: one implementation.
+_quat_mul = plain(_geo.quat_mul)
+_rotvec_series = plain(_geo.rotvec_series)
 
 #: Below this squared angle [rad^2] the small-angle series are used (error < 1e-20).
 _SMALL2 = 1e-6
@@ -124,17 +131,7 @@ def quat_multiply(p: Any, q: Any) -> np.ndarray:
     """
     p = _f(p)
     q = _f(q)
-    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
-    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    return np.stack(_quat_mul(*np.moveaxis(p, -1, 0), *np.moveaxis(q, -1, 0)), axis=-1)
 
 
 def quat_conjugate(q: Any) -> np.ndarray:
@@ -378,8 +375,9 @@ def quat_from_rotvec(rv: Any) -> np.ndarray:
     small = a2 < _SMALL2
     a = np.sqrt(a2)
     a_safe = np.where(small, 1.0, a)
-    w = np.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, np.cos(0.5 * a))
-    k = np.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, np.sin(0.5 * a) / a_safe)
+    w_small, k_small = _rotvec_series(a2)
+    w = np.where(small, w_small, np.cos(0.5 * a))
+    k = np.where(small, k_small, np.sin(0.5 * a) / a_safe)
     return np.concatenate([w[..., None], k[..., None] * rv], axis=-1)
 
 

@@ -48,6 +48,8 @@ __all__ = [
     "GM_WGS84",
     "G_EQUATOR",
     "G_POLE",
+    "K_SOMIGLIANA",
+    "M_WGS84",
     "OMEGA_IE",
     "dcm_ecef_to_ned",
     "dlla_to_ned",
@@ -63,6 +65,8 @@ __all__ = [
     "radii",
 ]
 
+from fusionkit._jit import geo as _geo  # noqa: E402 - the compiled kernels' sources
+from fusionkit._jit import plain  # noqa: E402
 from fusionkit.constants import (  # noqa: E402 - the one home of the WGS-84 figures
     A_WGS84,
     B_WGS84,
@@ -76,6 +80,14 @@ from fusionkit.constants import (  # noqa: E402 - the one home of the WGS-84 fig
     M_WGS84,
     OMEGA_IE,
 )
+
+# The compiled kernels' arithmetic-only sources, which broadcast over arrays: one implementation
+# of the radii and normal gravity for the kernels and this numpy API (fusionkit._jit.geo).
+_ellipsoid_w2 = plain(_geo.ellipsoid_w2)
+_ellipsoid_w2_sin2 = plain(_geo.ellipsoid_w2_sin2)
+_radii_w2 = plain(_geo.radii_w2)
+_somigliana = plain(_geo.somigliana)
+_gravity_height = plain(_geo.gravity_height)
 
 
 def _f(x: Any) -> np.ndarray:
@@ -97,12 +109,7 @@ def radii(lat_rad: Any) -> tuple[np.ndarray, np.ndarray]:
     r_p : ndarray, shape (...)
         Prime-vertical radius ``R_P`` [m] (east-west curvature).
     """
-    s = np.sin(_f(lat_rad))
-    w2 = 1.0 - E2_WGS84 * s * s
-    w = np.sqrt(w2)
-    r_p = A_WGS84 / w
-    r_m = A_WGS84 * (1.0 - E2_WGS84) / (w2 * w)
-    return r_m, r_p
+    return _radii_w2(_ellipsoid_w2(np.sin(_f(lat_rad))))
 
 
 def gravity(lat_rad: Any, h_m: Any) -> np.ndarray:
@@ -126,11 +133,8 @@ def gravity(lat_rad: Any, h_m: Any) -> np.ndarray:
         Normal gravity (gravitation plus centrifugal) along the ellipsoid normal [m/s^2].
     """
     s2 = np.sin(_f(lat_rad)) ** 2
-    h = _f(h_m)
-    g0 = G_EQUATOR * (1.0 + K_SOMIGLIANA * s2) / np.sqrt(1.0 - E2_WGS84 * s2)
-    corr = 1.0 - 2.0 / A_WGS84 * (1.0 + F_WGS84 + M_WGS84 - 2.0 * F_WGS84 * s2) * h
-    corr = corr + 3.0 * h * h / (A_WGS84 * A_WGS84)
-    return g0 * corr
+    g0 = _somigliana(s2, np.sqrt(_ellipsoid_w2_sin2(s2)))
+    return g0 * _gravity_height(s2, _f(h_m))[0]
 
 
 def gravity_n(lat_rad: Any, h_m: Any) -> np.ndarray:
