@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from fusionkit.constants import G0
 from fusionkit.errors import InputError
 
 __all__ = [
@@ -44,7 +45,7 @@ __all__ = [
 ]
 
 _DEG = math.pi / 180.0
-_G0 = 9.80665
+_G0 = G0
 
 
 def cluster_sizes(n: int, per_decade: int = 10) -> np.ndarray:

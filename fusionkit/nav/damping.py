@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fusionkit.constants import G0
+
 __all__ = [
     "G_NOMINAL",
     "R_NOMINAL",
@@ -39,7 +41,7 @@ __all__ = [
 ]
 
 #: Gravity used in eq. 8 [m/s^2] (standard gravity; the loop is insensitive to 0.3 %).
-G_NOMINAL: float = 9.80665
+G_NOMINAL: float = G0
 #: Earth radius of the Schuler term [m] (mean radius).
 R_NOMINAL: float = 6.371e6
 #: Eq. 7's coefficient, ``2 xi`` with ``xi = 0.73``.

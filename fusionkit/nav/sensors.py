@@ -37,6 +37,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
+from fusionkit import constants
 from fusionkit.plugin import ImuNoise
 
 __all__ = [
@@ -56,7 +57,7 @@ __all__ = [
 ]
 
 #: Standard gravity [m/s^2], the ``g`` of ``mg`` (1 mg = 9.80665e-3 m/s^2).
-G0: float = 9.80665
+G0: float = constants.G0
 _DEG = math.pi / 180.0
 _MG = G0 * 1e-3
 

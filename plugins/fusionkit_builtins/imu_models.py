@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from fusionkit.constants import G0
 from fusionkit.nav.sensors import ImuSpec, NonNegVec3, Vec3, vec3
 from fusionkit.plugin import BuildContext, ComponentSpec, ImuModel, ImuNoise, Params, hookimpl
 
 _DEG = math.pi / 180.0
-_MG = 9.80665e-3
+_MG = G0 * 1e-3
 
 
 class SpecParams(Params):
