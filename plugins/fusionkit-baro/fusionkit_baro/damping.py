@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+from fusionkit.constants import G0
 from fusionkit.plugin import BuildContext, DampingPolicy, EpochInfo, Params
 from pydantic import Field, field_validator
 
@@ -26,7 +27,7 @@ __all__ = ["GRAVITY_MPS2", "UPDATE_DT_S", "ConstantGain", "ConstantGainParams"]
 #: The update interval the gains are validated for [s] (1 Hz GPS).
 UPDATE_DT_S = 1.0
 #: Gravity used for the natural-frequency bound [m/s^2].
-GRAVITY_MPS2 = 9.81
+GRAVITY_MPS2 = G0
 
 
 class ConstantGainParams(Params):
