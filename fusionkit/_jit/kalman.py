@@ -206,6 +206,23 @@ def fill_system(
 
 
 @njit
+def sparse_scaled_product(
+    rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, nnz: int, fac: float, X: np.ndarray, out: np.ndarray
+) -> None:
+    """``out = (fac F) X`` (n, n), in place, over the ``nnz`` non-zeros ``F[rows, cols] = vals`` of F."""
+    n = out.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.0
+    for e in range(nnz):
+        i = rows[e]
+        v = vals[e] * fac
+        kk = cols[e]
+        for j in range(n):
+            out[i, j] += v * X[kk, j]
+
+
+@njit
 def discretize_taylor(
     F: np.ndarray, Qc: np.ndarray, dt: float, order: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -257,16 +274,7 @@ def discretize_taylor(
             Tk[i, j] = val
             Qd[i, j] = val
     for k in range(1, order + 1):
-        fac = dt / k
-        for i in range(n):
-            for j in range(n):
-                tmp[i, j] = 0.0
-        for e in range(nnz):
-            i = rows[e]
-            v = vals[e] * fac
-            kk = cols[e]
-            for j in range(n):
-                tmp[i, j] += v * Fk[kk, j]
+        sparse_scaled_product(rows, cols, vals, nnz, dt / k, Fk, tmp)
         fs = dt / (k + 1)
         for i in range(n):
             for j in range(n):
@@ -274,16 +282,7 @@ def discretize_taylor(
                 Phi[i, j] += tmp[i, j]
                 S[i, j] += tmp[i, j] * fs
         if k < order:
-            fac2 = dt / (k + 1)
-            for i in range(n):
-                for j in range(n):
-                    tmp[i, j] = 0.0
-            for e in range(nnz):
-                i = rows[e]
-                v = vals[e] * fac2
-                kk = cols[e]
-                for j in range(n):
-                    tmp[i, j] += v * Tk[kk, j]
+            sparse_scaled_product(rows, cols, vals, nnz, dt / (k + 1), Tk, tmp)
             for i in range(n):
                 for j in range(i, n):
                     val = tmp[i, j] + tmp[j, i]
