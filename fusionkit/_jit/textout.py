@@ -97,6 +97,14 @@ STATUS_RANGE = 2
 
 
 @njit
+def put_pair(buf: np.ndarray, pos: np.uint64, v: np.uint64) -> None:
+    """Write the two digits of ``v`` (0..99, unsigned) into ``buf[pos - 2:pos]``."""
+    u = U2 * v
+    buf[pos - U2] = DIGITS2[u]
+    buf[pos - U1] = DIGITS2[u + U1]
+
+
+@njit
 def format_fixed_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purpose (speed)
     table: np.ndarray,
     decimals: np.ndarray,
@@ -243,9 +251,7 @@ def format_fixed_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purp
                 if d > 0:
                     for _ in range(d >> 1):
                         t = uq // U100
-                        u = U2 * (uq - t * U100)
-                        buf[pos - U2] = DIGITS2[u]
-                        buf[pos - U1] = DIGITS2[u + U1]
+                        put_pair(buf, pos, uq - t * U100)
                         uq = t
                         pos -= U2
                     if d & 1:
@@ -259,15 +265,11 @@ def format_fixed_kernel(  # noqa: C901, PLR0912, PLR0915 - one flat loop on purp
                     ui = uq
                 while ui >= U100:
                     t = ui // U100
-                    u = U2 * (ui - t * U100)
-                    buf[pos - U2] = DIGITS2[u]
-                    buf[pos - U1] = DIGITS2[u + U1]
+                    put_pair(buf, pos, ui - t * U100)
                     ui = t
                     pos -= U2
                 # last one or two digits (the pair "0d" then drops its "0")
-                u = U2 * ui
-                buf[pos - U2] = DIGITS2[u]
-                buf[pos - U1] = DIGITS2[u + U1]
+                put_pair(buf, pos, ui)
                 pos -= U2 - np.uint64(ui < U10)
                 # sign bit (also of -0.0 and of values that round to zero), branch-free
                 buf[pos - U1] = 45  # "-"
