@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from fusionkit._jit import ensure_numba
 from fusionkit._jit import navigator as _nk
 from fusionkit.constants import G0
 from fusionkit.engine.assembly import Assembled, declination_deg
@@ -65,6 +66,7 @@ class Navigator:
         self.rec = rec
         self.model = model = asm.error_model
         self.noise = asm.imu_model.noise()
+        ensure_numba()  # plugins' kernels() then get compiled dispatchers, not lazy wrappers
         self.k = model.kernels(self.noise)
         self.feedback = cfg.filter.feedback
         nav_idx = np.array([model.index(nm) for nm in NAV_STATE_NAMES])
