@@ -71,8 +71,8 @@ Error-state filter
 ``discretize_taylor(F, Qc, dt, order) -> (Phi, Qd, S)``
     (n, n) each: transition matrix, discrete process noise and the held-input matrix over
     ``dt`` [s], Taylor series to ``order``.
-``epoch_step(x, P, Phi, Qd, G, u, z, H, R, gate_threshold) -> (x, P, shock, accepted)``
-    Prediction with control ``G`` (n, p), ``u`` (p,), then the gated (eq. 12) Joseph update
+``epoch_step(x, P, Phi, Qd, z, H, R, gate_threshold) -> (x, P, shock, accepted)``
+    Prediction ``x- = Phi x``, ``P- = Phi P Phi' + Qd``, then the gated (eq. 12) Joseph update
     with ``z`` (m,), ``H`` (m, n), ``R`` (m, m); ``m = 0`` predicts only; ``shock`` is the
     normalised innovation squared (``inf`` for a non-positive-definite innovation covariance).
 ``correct_nav(nav, x) -> nav``

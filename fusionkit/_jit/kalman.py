@@ -300,16 +300,15 @@ def epoch_step(
     P: np.ndarray,
     Phi: np.ndarray,
     Qd: np.ndarray,
-    G: np.ndarray,
-    u: np.ndarray,
     z: np.ndarray,
     H: np.ndarray,
     R: np.ndarray,
     gate_threshold: float,
 ) -> tuple[np.ndarray, np.ndarray, float, bool]:
-    """One filter epoch: prediction with control, gate (eq. 12), Joseph-form update.
+    """One filter epoch: prediction, gate (eq. 12), Joseph-form update.
 
-    ``x- = Phi x + G u``, ``P- = Phi P Phi' + Qd``; ``nu = z - H x-``,
+    ``x- = Phi x``, ``P- = Phi P Phi' + Qd`` (the damping control enters the error state after
+    the epoch, :func:`fusionkit.nav.errormodel.measured_control`); ``nu = z - H x-``,
     ``S = H P- H' + R``, ``Shock = nu' S^-1 nu``. If ``Shock <= gate_threshold``
     the update is applied, ``P+ = (I - K H) P- (I - K H)' + K R K'`` (evaluated
     as ``A = P- - K (H P-)``, ``P+ = A - (A H') K' + K R K'``, which is the same
@@ -319,7 +318,7 @@ def epoch_step(
 
     Parameters
     ----------
-    x : (n,), P : (n, n), Phi : (n, n), Qd : (n, n), G : (n, p), u : (p,)
+    x : (n,), P : (n, n), Phi : (n, n), Qd : (n, n)
     z : (m,), H : (m, n), R : (m, m), gate_threshold : float (inf = no gate)
 
     Returns
@@ -327,16 +326,13 @@ def epoch_step(
     x : (n,), P : (n, n), shock : float, accepted : bool
     """
     n = x.shape[0]
-    p = u.shape[0]
     m = z.shape[0]
-    # --- prediction: x- = Phi x + G u ; P- = Phi (Phi P)' + Qd (P symmetric)
+    # --- prediction: x- = Phi x ; P- = Phi (Phi P)' + Qd (P symmetric)
     xm = np.empty(n)
     for i in range(n):
         acc = 0.0
         for k in range(n):
             acc += Phi[i, k] * x[k]
-        for k in range(p):
-            acc += G[i, k] * u[k]
         xm[i] = acc
     A = np.zeros((n, n))  # Phi P
     for i in range(n):

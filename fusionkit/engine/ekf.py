@@ -51,8 +51,6 @@ class Ekf:
         self._thresholds: dict[int, float] = {}
         self._I = np.eye(n)
         self._Z = np.zeros((n, n))
-        self._G0 = np.zeros((n, 1))
-        self._u0 = np.zeros(1)
         self._z0 = np.zeros(0)
         self._H0 = np.zeros((0, n))
         self._R0 = np.zeros((0, 0))
@@ -70,7 +68,7 @@ class Ekf:
         Phi, Qd = self.pending
         self.pending = None
         self.x, self.P, _, _ = epoch_step(
-            self.x, self.P, Phi, Qd, self._G0, self._u0, self._z0, self._H0, self._R0, math.inf
+            self.x, self.P, Phi, Qd, self._z0, self._H0, self._R0, math.inf
         )
         return True
 
@@ -89,7 +87,7 @@ class Ekf:
         z = np.ascontiguousarray(z, dtype=np.float64)
         H = np.ascontiguousarray(H, dtype=np.float64)
         R = np.ascontiguousarray(R, dtype=np.float64)
-        x, P, shock, ok = epoch_step(self.x, self.P, Phi, Qd, self._G0, self._u0, z, H, R, th)
+        x, P, shock, ok = epoch_step(self.x, self.P, Phi, Qd, z, H, R, th)
         self.x, self.P = x, P  # the update, or the prediction alone when rejected
         if math.isfinite(shock):
             self.rec.innovation(key, shock, dim)
@@ -112,7 +110,7 @@ class Ekf:
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self.nav_idx)
         self.rec.event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha)
         self.x, self.P, shock, ok = epoch_step(
-            self.x, self.P, self._I, self._Z, self._G0, self._u0, z, H, R, math.inf
+            self.x, self.P, self._I, self._Z, z, H, R, math.inf
         )
         self.consecutive_rejects[key] = 0
         return True, True

@@ -202,10 +202,12 @@ def epoch_step(
     R: np.ndarray | None,
     gate_threshold: float = np.inf,
 ) -> tuple[np.ndarray, np.ndarray, float, bool]:
-    """Predict, gate and update in one compiled call (the navigator's per-epoch step).
+    """Predict, gate and update (the compiled kernel the navigator runs, plus an optional control).
 
-    ``L`` is the discrete input matrix (n, p) and ``u`` (p,) the control; ``None``
-    means no control. ``z = None`` (or empty) means no measurement: the prediction is
+    ``L`` is the discrete input matrix (n, p) and ``u`` (p,) a known control added to the
+    prediction, ``x- = Phi x + L u``; ``None`` means none (the navigator's case: its damping
+    control enters after the epoch). With a control the prediction and the update are two
+    kernel calls. ``z = None`` (or empty) means no measurement: the prediction is
     returned with ``shock = 0``, ``accepted = False``. A measurement whose Shock
     exceeds ``gate_threshold`` is rejected and the prediction returned (the paper:
     "the extrapolated value ... is used as the filter output"); ``inf`` disables the
@@ -217,20 +219,23 @@ def epoch_step(
     """
     n = x.shape[0]
     f8 = np.float64
-    if L is None or u is None:
-        L = np.zeros((n, 0))
-        u = np.zeros(0)
     if z is None or H is None or R is None:
         z = np.zeros(0)
         H = np.zeros((0, n))
         R = np.zeros((0, 0))
-    xo, Po, shock, acc = _k.epoch_step(
-        np.ascontiguousarray(x, f8), np.ascontiguousarray(P, f8),
-        np.ascontiguousarray(Phi, f8), np.ascontiguousarray(Qd, f8),
-        np.ascontiguousarray(L, f8), np.ascontiguousarray(u, f8),
-        np.ascontiguousarray(z, f8), np.ascontiguousarray(H, f8),
-        np.ascontiguousarray(R, f8), float(gate_threshold),
-    )  # fmt: skip
+    x = np.ascontiguousarray(x, f8)
+    P = np.ascontiguousarray(P, f8)
+    Phi = np.ascontiguousarray(Phi, f8)
+    Qd = np.ascontiguousarray(Qd, f8)
+    z = np.ascontiguousarray(z, f8)
+    H = np.ascontiguousarray(H, f8)
+    R = np.ascontiguousarray(R, f8)
+    if L is not None and u is not None and np.any(u):
+        empty = np.zeros(0), np.zeros((0, n)), np.zeros((0, 0))
+        x, P, _, _ = _k.epoch_step(x, P, Phi, Qd, *empty, np.inf)
+        x = x + np.asarray(L, f8) @ np.asarray(u, f8)
+        Phi, Qd = np.eye(n), np.zeros((n, n))
+    xo, Po, shock, acc = _k.epoch_step(x, P, Phi, Qd, z, H, R, float(gate_threshold))
     return xo, Po, float(shock), bool(acc)
 
 

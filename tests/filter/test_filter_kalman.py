@@ -48,8 +48,8 @@ def test_epoch_step_equals_predict_update():
     np.testing.assert_allclose(Pp, (np.eye(15) - K @ H) @ Pm, rtol=1e-8, atol=1e-10)
     # compiled == plain
     fast, plain = jit_pair(jk.epoch_step)
-    a = fast(x, P, Phi, Qd, G, u, z, H, R, 1e9)
-    b = plain(x, P, Phi, Qd, G, u, z, H, R, 1e9)
+    a = fast(x, P, Phi, Qd, z, H, R, 1e9)
+    b = plain(x, P, Phi, Qd, z, H, R, 1e9)
     for v, w in zip(a[:2], b[:2]):
         np.testing.assert_allclose(v, w, rtol=1e-12, atol=1e-13)
     assert a[3] == b[3] and np.isclose(a[2], b[2], rtol=1e-12)
