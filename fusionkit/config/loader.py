@@ -243,6 +243,16 @@ def config_model(registry: Registry) -> type[BaseModel]:
     def _inputs_check(self: Any) -> Any:
         if self.simulate is None and getattr(self, "imu", None) is None:
             raise ValueError("give inputs.imu (a file) or inputs.simulate (a scenario)")
+        if self.simulate is not None:
+            # one source of data: a simulation silently winning over the user's files is the worst
+            # outcome (a clean run on simulated data); retarget with inputs.simulate: null
+            files = [n for n in type(self).model_fields if n != "simulate" and getattr(self, n) is not None]
+            if files:
+                raise ValueError(
+                    f"inputs.simulate and inputs.{files[0]} are both given: a run reads files or "
+                    "simulates, not both; to run on files set inputs.simulate: null "
+                    "(--set inputs.simulate=null)"
+                )
         return self
 
     inputs_model = create_model(

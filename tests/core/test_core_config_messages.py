@@ -361,3 +361,16 @@ def test_outage_protocol_may_be_a_list_of_protocols(fakes, write):
         """,
     )
     assert len(load_config(path).model.outage_protocol) == 2
+
+
+def test_simulated_and_file_inputs_together_are_one_error_naming_both(fakes, write):
+    """A simulation must never silently win over the user's files (a clean run on simulated data)."""
+    imu = "  imu: {path: data/imu.csv}"
+    both = GOOD.replace(imu, imu + "\n  simulate: {scenario: s.yaml}")
+    path = write("both.yaml", both)
+    msg = _message(path)
+    assert "\n" not in msg
+    assert msg.startswith("both.yaml:1: inputs: inputs.simulate and inputs.imu are both given")
+    assert msg.endswith("set inputs.simulate: null (--set inputs.simulate=null)")
+    # the documented way to retarget a simulating config to files
+    load_config(path, ["inputs.simulate=null"])
