@@ -123,10 +123,3 @@ class Ekf:
             self.P[i, :] = 0.0
             self.P[:, i] = 0.0
             self.P[i, i] = v
-
-    def symmetric_pd(self) -> bool:
-        P = self.P
-        return bool(np.allclose(P, P.T) and np.all(np.linalg.eigvalsh(P) > 0))
-
-    def __repr__(self) -> str:  # pragma: no cover - debugging aid
-        return f"Ekf(n={self.n}, pending={self.pending is not None})"

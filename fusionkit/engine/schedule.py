@@ -7,12 +7,14 @@ bound without them.
 
 from __future__ import annotations
 
+from bisect import bisect_left
+
 import numpy as np
 
 from fusionkit.engine.regimes import MODES, T_TOL
 from fusionkit.plugin import AidingSource
 
-__all__ = ["EpochScheduler"]
+__all__ = ["EpochScheduler", "median_interval"]
 
 
 class EpochScheduler:
@@ -42,21 +44,25 @@ class EpochScheduler:
                 ev_s.append(np.full(len(t), i))
                 ev_k.append(np.arange(len(t)) if not held else np.full(len(t), -1))
                 ev_w.append(np.full(len(t), held))
-        order_t = np.concatenate(ev_t)
-        order = np.argsort(order_t, kind="stable")
-        self.t = order_t[order]
-        self.s = np.concatenate(ev_s)[order]
-        self.k = np.concatenate(ev_k)[order]
-        self.withheld = np.concatenate(ev_w)[order]
-        # Python scalars for the per-epoch cursor (no numpy scalar conversions in the loop)
-        self._rows = list(zip(self.s.tolist(), self.k.tolist(), self.t.tolist(), self.withheld.tolist()))
-        self._t = self.t.tolist()
+        t = np.concatenate(ev_t)
+        order = np.argsort(t, kind="stable")
+        # Python scalars for the per-epoch cursor (no numpy scalar conversions in the loop):
+        # the times, and per epoch (source index, k, time, withheld); k = -1 for a withheld one
+        self._t: list[float] = t[order].tolist()
+        self._rows: list[tuple[int, int, float, bool]] = list(
+            zip(
+                np.concatenate(ev_s)[order].tolist(),
+                np.concatenate(ev_k)[order].tolist(),
+                self._t,
+                np.concatenate(ev_w)[order].tolist(),
+            )
+        )
         self.ptr = 0
 
     def skip_until(self, t: float) -> int:
         """Skip the epochs before ``t`` (inside COARSE: they measure no state of the filter);
         returns how many lie before it."""
-        n_before = int(np.searchsorted(self.t, t - T_TOL, side="left"))
+        n_before = bisect_left(self._t, t - T_TOL)
         self.ptr = max(self.ptr, n_before)
         return n_before
 
@@ -91,5 +97,3 @@ def median_interval(t: np.ndarray) -> float:
     """Median spacing of ``t`` [s]; 1 s for fewer than two samples."""
     return float(np.median(np.diff(t))) if len(t) > 1 else 1.0
 
-
-__all__ += ["median_interval"]

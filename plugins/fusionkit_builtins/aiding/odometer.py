@@ -107,10 +107,9 @@ class Odometer(AidingSource):
         speed = math.hypot(nav[3], nav[4])
         var = float(self.std) ** 2 + (float(self.scale_std) * speed) ** 2
         iv = self._nav_index(model)
-        v = nav[3:6]
         H = np.zeros((2, model.n_states))
         H[0, iv[0]] = H[1, iv[1]] = 1.0
-        H[:, iv[3:6]] = -np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]]])
+        H[:, iv[3:6]] = -skew(nav[3:6])[:2]
         c = dcm_nb[:2, 0]
         R = var * np.outer(c, c) + 1e-8 * np.eye(2)
         return Measurement(dv[:2], H, R, "odometer", float(ctx.t))
