@@ -9,6 +9,7 @@ name               files                                                    stre
 ``nmea``           NMEA 0183 GGA/RMC/VTG (+GST, GSA, ZDA)                     gps
 ``kfgins``         KF-GINS IMU (increments) and GNSS / reference text         imu, gps, reference
 ``generic_csv``    any delimited text, columns/units/axes declared in config  all five
+``rosbag``         ROS 1 .bag, ROS 2 bags (sqlite3, mcap); extra ``ros``     imu, gps, odo., mag.
 =================  =======================================================  =====================
 
 Every reader returns :class:`fusionkit.plugin.StreamData` in SI units with the canonical
@@ -36,6 +37,7 @@ from fusionkit_builtins.readers.generic_csv import (
 )
 from fusionkit_builtins.readers.kfgins import KfGinsParams, KfGinsReader
 from fusionkit_builtins.readers.nmea import GGA_TO_Q, RMC_MODE_TO_Q, NmeaParams, NmeaReader
+from fusionkit_builtins.readers.rosbag import RosbagParams, RosbagReader
 from fusionkit_builtins.readers.rtklib_imu import RtklibImuParams, RtklibImuReader, TimeTags, read_time_tags
 from fusionkit_builtins.readers.rtklib_pos import RtklibPosParams, RtklibPosReader
 
@@ -58,6 +60,8 @@ __all__ = [
     "GenericCsvReader",
     "GENERIC_QUANTITIES",
     "ColumnRef",
+    "RosbagParams",
+    "RosbagReader",
     "TimeScale",
     "G0",
     "fusionkit_register_components",
@@ -109,5 +113,12 @@ def fusionkit_register_components() -> list[ComponentSpec]:
             GenericCsvParams,
             GenericCsvReader,
             "any delimited text: columns, units, axes and time scale declared in config",
+        ),
+        ComponentSpec(
+            "reader",
+            "rosbag",
+            RosbagParams,
+            RosbagReader,
+            "ROS 1 .bag / ROS 2 bag (sqlite3, mcap) topics, FLU/ENU -> FRD/NED (extra: ros)",
         ),
     ]

@@ -1,0 +1,643 @@
+"""``rosbag``: ROS 1 ``.bag`` and ROS 2 bags (sqlite3, mcap) through the pure-Python ``rosbags``.
+
+No ROS installation is needed (``pip install 'fusionkit[ros]'``). One topic feeds one stream:
+
+==================================================  ==============  =================================
+message type                                        stream          what is taken
+==================================================  ==============  =================================
+``sensor_msgs/Imu``                                 imu             angular velocity, linear accel.
+``sensor_msgs/NavSatFix``                           gps             lat, lon, altitude, covariance,
+                                                                    status
+``geometry_msgs/TwistWithCovarianceStamped``,       gps             velocity (``velocity_topic``,
+``geometry_msgs/TwistStamped``                                      ENU), its covariance
+``nav_msgs/Odometry``, ``geometry_msgs/TwistStamped``  odometer     ``twist.linear.x``
+``sensor_msgs/MagneticField``                       magnetometer    field [T] -> uT
+==================================================  ==============  =================================
+
+Frames: ROS bodies are FLU and ROS worlds ENU (REP-103, REP-105); the reader converts them to
+fusionkit's FRD body and NED world, so ``mounting_rpy_deg`` (applied by the pipeline after the
+reader) describes the rotation from the *FRD version* of the ROS sensor frame to the vehicle.
+
+Speed: the messages' raw bytes come from ``rosbags`` without deserialising them one by one; the
+fixed-layout fields are decoded with numpy for all messages of one layout at once (CDR alignment
+for ROS 2, packed for ROS 1). The first and last message of each topic are also deserialised by
+``rosbags`` and compared with the fast decoding (a mismatch is an error, never a silent result).
+
+See ``docs/ros.md``.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import Field
+
+from fusionkit.errors import InputError
+from fusionkit.plugin import Params, StreamData
+from fusionkit_builtins.readers.common import (
+    BaseReader,
+    ImuOptions,
+    ImuTracker,
+    imu_data,
+    interval_averages,
+    unsupported_stream,
+)
+
+__all__ = ["RosbagParams", "RosbagReader", "NAVSAT_STATUS_TO_Q", "MSG_TYPES", "FLU_TO_FRD", "ENU_TO_NED"]
+
+#: FLU -> FRD (x forward stays, y left -> right, z up -> down): a rotation by 180 deg about x.
+FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
+#: ENU -> NED (swap the horizontal axes, flip the vertical).
+ENU_TO_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+#: sensor_msgs/NavSatStatus.status -> RTKLIB Q (the gps stream's ``quality``): FIX (0) is a
+#: single-point fix (5), SBAS_FIX (1) SBAS (3), GBAS_FIX (2) ground-based augmentation, i.e. DGPS
+#: or RTK, which the message does not tell apart (4, DGPS: the cautious reading). NO_FIX (-1)
+#: epochs are dropped and counted (``no_fix``); other codes are kept as 0 (unknown).
+NAVSAT_STATUS_TO_Q = {0: 5.0, 1: 3.0, 2: 4.0}
+
+IMU = "sensor_msgs/msg/Imu"
+NAVSAT = "sensor_msgs/msg/NavSatFix"
+TWIST = "geometry_msgs/msg/TwistStamped"
+TWIST_COV = "geometry_msgs/msg/TwistWithCovarianceStamped"
+ODOM = "nav_msgs/msg/Odometry"
+MAG = "sensor_msgs/msg/MagneticField"
+
+#: The message types each stream (and the gps velocity topic) accepts.
+MSG_TYPES: dict[str, tuple[str, ...]] = {
+    "imu": (IMU,),
+    "gps": (NAVSAT,),
+    "velocity": (TWIST_COV, TWIST),
+    "odometer": (ODOM, TWIST),
+    "magnetometer": (MAG,),
+}
+
+# ---- fixed-layout decoding ----------------------------------------------------------------------
+# A layout is a sequence of items after the std_msgs/Header:
+#   ("f8", name, n) n float64 | ("i1", name) int8 | ("u2", name) uint16 | ("u1", name) uint8
+#   ("skip8", n) n float64 not needed | ("str",) a string whose content is not needed
+Item = tuple[Any, ...]
+_LAYOUTS: dict[str, tuple[Item, ...]] = {
+    IMU: (
+        ("skip8", 4 + 9),  # orientation, its covariance
+        ("f8", "gyro", 3),
+        ("f8", "gyro_cov0", 1),
+        ("skip8", 8),
+        ("f8", "acc", 3),
+        ("f8", "acc_cov0", 1),
+        ("skip8", 8),
+    ),
+    NAVSAT: (
+        ("i1", "status"),
+        ("u2", "service"),
+        ("f8", "lla", 3),
+        ("f8", "cov", 9),
+        ("u1", "cov_type"),
+    ),
+    TWIST: (("f8", "linear", 3), ("skip8", 3)),
+    TWIST_COV: (("f8", "linear", 3), ("skip8", 3), ("f8", "cov", 36)),
+    ODOM: (("str",), ("skip8", 3 + 4 + 36), ("f8", "linear", 3), ("skip8", 3 + 36)),
+    MAG: (("f8", "field", 3), ("skip8", 9)),
+}
+_SIZE = {"f8": 8, "skip8": 8, "i1": 1, "u2": 2, "u1": 1}
+
+
+class _Truncated(Exception):
+    def __init__(self, row: int, need: int, have: int):
+        super().__init__(row, need, have)
+        self.row, self.need, self.have = row, need, have
+
+
+def _u32(block: np.ndarray, off: int) -> np.ndarray:
+    return np.ascontiguousarray(block[:, off : off + 4]).view("<u4")[:, 0]
+
+
+def _walk(
+    block: np.ndarray,
+    rows: np.ndarray,
+    items: Sequence[Item],
+    off: int,
+    ros2: bool,
+    out: dict[str, np.ndarray],
+) -> None:
+    """Decode ``items`` from offset ``off`` of every row of ``block`` (messages of one length);
+    a string splits the rows by its length (the offsets after it depend on it)."""
+    width = block.shape[1]
+
+    def aligned(o: int, size: int) -> int:
+        if not ros2:
+            return o  # ROS 1 is packed
+        rel = o - 4  # CDR aligns relative to the end of the 4-byte encapsulation header
+        return 4 + (rel + size - 1) // size * size
+
+    for k, item in enumerate(items):
+        kind = item[0]
+        if kind == "str":
+            o = aligned(off, 4)
+            if o + 4 > width:
+                raise _Truncated(int(rows[0]), o + 4, width)
+            lens = _u32(block, o).astype(np.int64)
+            for s in np.unique(lens):
+                sel = lens == s
+                _walk(block[sel], rows[sel], items[k + 1 :], o + 4 + int(s), ros2, out)
+            return
+        size = _SIZE[kind]
+        n = item[1] if kind == "skip8" else (item[2] if kind == "f8" else 1)
+        o = aligned(off, size)
+        end = o + size * n
+        if end > width:
+            raise _Truncated(int(rows[0]), end, width)
+        if kind != "skip8":
+            raw = np.ascontiguousarray(block[:, o:end])
+            dt = {"f8": "<f8", "i1": "i1", "u2": "<u2", "u1": "u1"}[kind]
+            vals = raw.view(dt).reshape(block.shape[0], n)
+            out[item[1]][rows] = vals if n > 1 else vals[:, 0]
+        off = end
+    slack = width - off
+    if slack < 0 or slack > (7 if ros2 else 0):
+        raise _Truncated(int(rows[0]), off, width)
+
+
+def _header_end(block: np.ndarray, rows: np.ndarray, ros2: bool) -> tuple[np.ndarray, int]:
+    """Stamps [ns] of a block and the offset of the header's frame_id string."""
+    so = 4  # ROS 2: encapsulation(4) sec(i4) nanosec(u4); ROS 1: seq(u4) secs(u4) nsecs(u4)
+    if block.shape[1] < so + 8:
+        raise _Truncated(int(rows[0]), so + 8, block.shape[1])
+    sec = np.ascontiguousarray(block[:, so : so + 4]).view("<i4" if ros2 else "<u4")[:, 0]
+    nsec = _u32(block, so + 4)
+    return sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64), so + 8
+
+
+def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]:
+    """The fields of ``msgtype`` (see ``_LAYOUTS``) of raw messages, plus ``stamp_ns``.
+
+    Raises ``_Truncated`` naming the first message (0-based index into ``raws``) whose bytes do
+    not fit the layout, and ``ValueError`` for an encoding other than little-endian CDR.
+    """
+    n = len(raws)
+    items = _LAYOUTS[msgtype]
+    out: dict[str, np.ndarray] = {"stamp_ns": np.zeros(n, np.int64)}
+    for it in items:
+        if it[0] in ("f8",):
+            out[it[1]] = np.zeros((n, it[2])) if it[2] > 1 else np.zeros(n)
+        elif it[0] in ("i1", "u2", "u1"):
+            out[it[1]] = np.zeros(n, {"i1": np.int8, "u2": np.uint16, "u1": np.uint8}[it[0]])
+    if n == 0:
+        return out
+    lens = np.fromiter(map(len, raws), np.int64, n)
+    for length in np.unique(lens):
+        rows = np.flatnonzero(lens == length)
+        if rows.size == n:
+            buf = b"".join(raws)
+        elif rows.size == 1:
+            buf = raws[int(rows[0])]
+        else:
+            buf = b"".join(operator.itemgetter(*rows.tolist())(raws))
+        block = np.frombuffer(buf, np.uint8).reshape(rows.size, int(length))
+        if ros2:
+            if length < 4:
+                raise _Truncated(int(rows[0]), 4, int(length))
+            enc = block[:, :2]
+            if not ((enc[:, 0] == 0) & (enc[:, 1] == 1)).all():
+                bad = int(rows[np.flatnonzero(~((enc[:, 0] == 0) & (enc[:, 1] == 1)))[0]])
+                raise ValueError(
+                    f"{bad}: encapsulation {bytes(block[0, :2]).hex()}, expected little-endian CDR 0001"
+                )
+        stamp, off = _header_end(block, rows, ros2)
+        out["stamp_ns"][rows] = stamp
+        _walk(block, rows, (("str",), *items), off, ros2, out)
+    return out
+
+
+# ---- the reader ---------------------------------------------------------------------------------
+class RosbagParams(ImuOptions):
+    """Options of ``format: rosbag``."""
+
+    topic: str = Field(description="the topic of this stream (e.g. /imu/data)")
+    velocity_topic: str | None = Field(
+        None,
+        description="gps: a TwistWithCovarianceStamped or TwistStamped topic with the GNSS velocity "
+        "(ENU world frame), matched to the position epochs by stamp",
+    )
+    velocity_tolerance_s: float = Field(
+        0.005,
+        ge=0,
+        description="gps: a velocity message is matched to the position epoch with the nearest "
+        "stamp when within this much; position epochs without one get no velocity (counted)",
+    )
+    time: Literal["header", "receive"] = Field(
+        "header",
+        description="t of a message: its header.stamp (time of validity), or the bag's receive time",
+    )
+    instantaneous: bool = Field(
+        True,
+        description="imu: sensor_msgs/Imu samples are instantaneous rates (ROS convention); they "
+        "are converted to averages over the interval ending at t (trapezoid). false: the "
+        "driver already publishes interval averages",
+    )
+    position_covariance: Literal["known", "approximated", "ignore"] = Field(
+        "known",
+        description="gps: use NavSatFix.position_covariance as the per-epoch std when its type is "
+        "DIAGONAL_KNOWN or KNOWN ('known'), also APPROXIMATED ('approximated'), or never",
+    )
+
+
+def _stamps_to_s(ns: np.ndarray) -> np.ndarray:
+    """Integer nanoseconds -> seconds: the float nearest to the exact value while ns < 2**53
+    (one correctly rounded division: a stamp written from a decimal t comes back as that t), else
+    seconds + fraction (ROS/Unix epoch times; float64 resolves 0.24 us there)."""
+    if ns.size == 0 or (int(np.abs(ns).max()) < 2**53):
+        return ns.astype(np.float64) / 1e9
+    sec = ns // 1_000_000_000
+    return sec.astype(np.float64) + (ns - sec * 1_000_000_000).astype(np.float64) / 1e9
+
+
+class _Bag:
+    """An open bag (rosbags ``AnyReader``) and the errors its library raises, as InputError."""
+
+    def __init__(self, path: Path):
+        try:
+            from rosbags.highlevel import AnyReader
+            from rosbags.typesys import Stores, get_typestore
+        except ImportError:  # pragma: no cover - the extra is not installed
+            raise InputError(
+                f"{path}: format: rosbag needs the rosbags library: pip install 'fusionkit[ros]'"
+            ) from None
+        self.label = str(path)
+        bag = path
+        if path.is_file() and path.suffix in (".db3", ".mcap") and (path.parent / "metadata.yaml").is_file():
+            bag = path.parent  # a ROS 2 bag's storage file: open its directory
+        elif not path.exists():
+            raise InputError(f"{path}: no such bag, expected a ROS 1 .bag file or a ROS 2 bag directory")
+        elif path.is_dir() and not (path / "metadata.yaml").is_file():
+            raise InputError(f"{path}: no metadata.yaml, expected a ROS 2 bag directory (or a ROS 1 .bag)")
+        elif path.is_file() and path.suffix != ".bag":
+            raise InputError(
+                f"{path}: not a bag, expected a ROS 1 .bag file, a ROS 2 bag directory or its "
+                ".db3/.mcap file beside metadata.yaml"
+            )
+        self.ros2 = bag.is_dir()
+        store = get_typestore(Stores.ROS2_HUMBLE if self.ros2 else Stores.ROS1_NOETIC)
+        try:
+            self.reader = AnyReader([bag], default_typestore=store)
+            self.reader.open()
+        except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
+            raise InputError(f"{path}: cannot open the bag: {_why(err)}") from None
+
+    def close(self) -> None:
+        try:
+            self.reader.close()
+        except Exception:  # noqa: BLE001,S110 - closing a broken bag
+            pass
+
+    def topic(self, topic: str, stream: str, accepted: tuple[str, ...], key: str) -> tuple[Any, str, int]:
+        """The connections, message type and message count of ``topic``; errors name what is there."""
+        conns = [c for c in self.reader.connections if c.topic == topic]
+        if not conns:
+            have = sorted({(c.topic, c.msgtype) for c in self.reader.connections})
+            listing = ", ".join(f"{t} ({m})" for t, m in have) or "none"
+            raise InputError(
+                f"{self.label}: inputs.{stream}.{key}: no topic {topic} in the bag; it has: {listing}"
+            )
+        types = sorted({c.msgtype for c in conns})
+        if len(types) > 1 or types[0] not in accepted:
+            raise InputError(
+                f"{self.label}: topic {topic} carries {', '.join(types)}, expected "
+                f"{' or '.join(accepted)} for inputs.{stream}.{key}"
+            )
+        count = sum(int(c.msgcount) for c in conns)
+        if count == 0:
+            raise InputError(f"{self.label}: topic {topic} has no messages, expected {types[0]} messages")
+        return conns, types[0], count
+
+    def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
+        """Raw messages of a topic in blocks: (raw bytes, receive times [ns])."""
+        gen = self.reader.messages(connections=conns)
+        done = 0
+        while True:
+            raws: list[bytes] = []
+            recv: list[int] = []
+            try:
+                for _, ts, raw in gen:
+                    raws.append(raw)
+                    recv.append(ts)
+                    if len(raws) >= block:
+                        break
+            except Exception as err:  # noqa: BLE001 - a truncated or corrupt bag
+                raise InputError(
+                    f"{self.label}: topic {topic} message {done + len(raws) + 1}: cannot read the bag "
+                    f"(truncated or corrupt?): {_why(err)}"
+                ) from None
+            if not raws:
+                return
+            done += len(raws)
+            yield raws, np.asarray(recv, np.int64)
+            if len(raws) < block:
+                return
+
+    def deserialize(self, raw: bytes, msgtype: str) -> Any:
+        return self.reader.deserialize(raw, msgtype)
+
+
+def _why(err: BaseException) -> str:
+    text = " ".join(str(a) for a in err.args) if err.args else type(err).__name__
+    return " ".join(text.split()) or type(err).__name__
+
+
+class RosbagReader(BaseReader):
+    """ROS bags (docs/ros.md): one topic per stream, FLU/ENU converted to FRD/NED."""
+
+    streams: ClassVar[tuple[str, ...]] = ("imu", "gps", "odometer", "magnetometer")
+    format_name = "rosbag"
+    streaming = ("imu",)
+
+    @classmethod
+    def params_model(cls) -> type[Params]:
+        return RosbagParams
+
+    def _check(self, path: Path, stream: str) -> None:
+        if stream not in self.streams:
+            raise unsupported_stream(path, stream, self.format_name, self.streams)
+        p: RosbagParams = self.params
+        if p.velocity_topic is not None and stream != "gps":
+            raise InputError(f"{path}: inputs.{stream}.velocity_topic: applies to the gps stream only")
+
+    # -- decoding of one topic, in blocks ---------------------------------------------------------
+    def _topic_blocks(
+        self, bag: _Bag, stream: str, topic: str, key: str, kinds: tuple[str, ...], block: int
+    ) -> Iterator[tuple[str, dict[str, np.ndarray], np.ndarray, int]]:
+        """(msgtype, fields, t [ns] by the ``time`` option, index of the block's first message)."""
+        conns, msgtype, count = bag.topic(topic, stream, kinds, key)
+        first = 0
+        last_raw: tuple[bytes, int, dict[str, np.ndarray]] | None = None
+        for raws, recv in bag.raw_blocks(conns, topic, block):
+            try:
+                f = decode(raws, msgtype, bag.ros2)
+            except _Truncated as e:
+                what = (
+                    f"too short for {msgtype} (truncated, or not this message type)"
+                    if e.need > e.have
+                    else f"{e.have - e.need} more than {msgtype} holds (not this message type?)"
+                )
+                raise InputError(
+                    f"{bag.label}: topic {topic} message {first + e.row + 1}: {e.have} bytes, {what}"
+                ) from None
+            except ValueError as e:
+                i, _, what = str(e).partition(": ")
+                raise InputError(f"{bag.label}: topic {topic} message {first + int(i) + 1}: {what}") from None
+            if first == 0:
+                self._cross_check(bag, topic, msgtype, raws[0], f, 0, 1)
+            last_raw = (raws[-1], len(raws) - 1, f)
+            t_ns = f["stamp_ns"] if self.params.time == "header" else recv
+            yield msgtype, f, t_ns, first
+            first += len(raws)
+        if last_raw is not None and first > 1:
+            self._cross_check(bag, topic, msgtype, last_raw[0], last_raw[2], last_raw[1], first)
+
+    @staticmethod
+    def _cross_check(
+        bag: _Bag, topic: str, msgtype: str, raw: bytes, f: dict[str, np.ndarray], row: int, index: int
+    ) -> None:
+        """The fast decoding of one message equals rosbags' deserialisation of it."""
+        try:
+            m = bag.deserialize(raw, msgtype)
+        except Exception as err:  # noqa: BLE001
+            raise InputError(
+                f"{bag.label}: topic {topic} message {index}: cannot deserialise {msgtype}: {_why(err)}"
+            ) from None
+        st = m.header.stamp
+        want: dict[str, Any] = {
+            "stamp_ns": int(getattr(st, "sec", getattr(st, "secs", 0))) * 1_000_000_000
+            + int(getattr(st, "nanosec", getattr(st, "nsecs", 0)))
+        }
+        if msgtype == IMU:
+            want["gyro"] = [m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
+            want["acc"] = [m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+        elif msgtype == NAVSAT:
+            want["lla"] = [m.latitude, m.longitude, m.altitude]
+            want["status"] = m.status.status
+            want["cov_type"] = m.position_covariance_type
+        elif msgtype in (TWIST, TWIST_COV, ODOM):
+            tw = m.twist if msgtype == TWIST else m.twist.twist
+            want["linear"] = [tw.linear.x, tw.linear.y, tw.linear.z]
+        elif msgtype == MAG:
+            want["field"] = [m.magnetic_field.x, m.magnetic_field.y, m.magnetic_field.z]
+        for k, v in want.items():
+            got = f[k][row]
+            if not np.array_equal(
+                np.asarray(got), np.asarray(v), equal_nan=np.issubdtype(np.asarray(got).dtype, np.floating)
+            ):
+                raise InputError(
+                    f"{bag.label}: topic {topic} message {index}: fast decoding of {msgtype} field {k} "
+                    f"gave {got}, rosbags {v}: unsupported message layout"
+                )
+
+    def _times(self, bag: _Bag, topic: str, t_ns: np.ndarray, first: int, prev: int | None) -> np.ndarray:
+        tt = t_ns if prev is None else np.concatenate([[prev], t_ns])
+        bad = np.flatnonzero(np.diff(tt) <= 0)
+        if bad.size:
+            j = int(bad[0]) + 1  # the offending message, as an index into tt
+            i = j if prev is None else j - 1
+            which = "header.stamp" if self.params.time == "header" else "receive time"
+            value = float(_stamps_to_s(tt[j : j + 1])[0])
+            raise InputError(
+                f"{bag.label}: topic {topic} message {first + i + 1}: {which} {value:.9f} s is not "
+                "after the previous message's, expected increasing times"
+                + (" (time: receive uses the bag's order)" if self.params.time == "header" else "")
+            )
+        return _stamps_to_s(t_ns)
+
+    def _meta(self, bag: _Bag, topic: str, msgtype: str) -> dict[str, Any]:
+        return {
+            "format": "rosbag",
+            "bag": "ros2" if bag.ros2 else "ros1",
+            "topic": topic,
+            "msgtype": msgtype,
+            "time": "header.stamp" if self.params.time == "header" else "bag receive time",
+            "time_system": "ROS time (the bag's clock; usually UTC Unix time)",
+            "frames": "FLU/ENU converted to FRD/NED",
+        }
+
+    # -- streams ---------------------------------------------------------------------------------
+    def _iter(self, path: Path, stream: str, block_rows: int) -> Iterator[StreamData]:
+        p: RosbagParams = self.params
+        bag = _Bag(path)
+        try:
+            src = bag.label
+            tracker = ImuTracker(f"{src}: topic {p.topic} message", p.check_units, 1.0, "m/s^2", p.gap_factor)
+            last: tuple[np.ndarray, np.ndarray] | None = None
+            prev: int | None = None
+            for msgtype, f, t_ns, first in self._topic_blocks(
+                bag, stream, p.topic, "topic", MSG_TYPES["imu"], block_rows
+            ):
+                t = self._times(bag, p.topic, t_ns, first, prev)
+                prev = int(t_ns[-1])
+                gyro = f["gyro"] @ FLU_TO_FRD.T
+                acc = f["acc"] @ FLU_TO_FRD.T
+                for key, name in (("gyro_cov0", "angular_velocity"), ("acc_cov0", "linear_acceleration")):
+                    miss = np.flatnonzero(f[key] == -1.0)
+                    if miss.size:
+                        raise InputError(
+                            f"{src}: topic {p.topic} message {first + int(miss[0]) + 1}: "
+                            f"{name}_covariance[0] is -1 (the message says it has no {name}), "
+                            "expected both rates"
+                        )
+                if p.instantaneous:
+                    gyro, acc, last = interval_averages(gyro, acc, last)
+                gaps = tracker.update(t, gyro, acc, np.arange(first + 1, first + 1 + t.size))
+                counts = {"gaps": gaps} if gaps else {}
+                meta = {
+                    **self._meta(bag, p.topic, msgtype),
+                    "imu_samples": "instantaneous -> interval averages (trapezoid)"
+                    if p.instantaneous
+                    else "interval averages",
+                    **tracker.meta(),
+                }
+                yield imu_data(t, gyro, acc, src, counts, meta)
+        finally:
+            bag.close()
+
+    def _whole(
+        self, bag: _Bag, stream: str, topic: str, key: str, kinds: tuple[str, ...]
+    ) -> tuple[str, dict[str, np.ndarray], np.ndarray]:
+        parts = list(self._topic_blocks(bag, stream, topic, key, kinds, 1 << 20))
+        msgtype = parts[0][0]
+        fields = {k: np.concatenate([pt[1][k] for pt in parts]) for k in parts[0][1]}
+        t_ns = np.concatenate([pt[2] for pt in parts])
+        return msgtype, fields, t_ns
+
+    def _read(self, path: Path, stream: str) -> StreamData:
+        p: RosbagParams = self.params
+        if p.instantaneous is not True and stream != "imu" and "instantaneous" in p.model_fields_set:
+            raise InputError(f"{path}: inputs.{stream}.instantaneous: applies to the imu stream only")
+        bag = _Bag(path)
+        try:
+            msgtype, f, t_ns = self._whole(bag, stream, p.topic, "topic", MSG_TYPES[stream])
+            src = bag.label
+            counts: dict[str, int] = {}
+            meta = self._meta(bag, p.topic, msgtype)
+            if stream == "odometer":
+                t = self._times(bag, p.topic, t_ns, 0, None)
+                return StreamData(stream, t, {"speed_mps": f["linear"][:, 0].copy()}, src, counts, meta)
+            if stream == "magnetometer":
+                t = self._times(bag, p.topic, t_ns, 0, None)
+                mag = (f["field"] * 1e6) @ FLU_TO_FRD.T
+                return StreamData(stream, t, {"mag_uT": mag}, src, counts, meta)
+            return self._gps(bag, f, t_ns, counts, meta)
+        finally:
+            bag.close()
+
+    def _gps(
+        self,
+        bag: _Bag,
+        f: dict[str, np.ndarray],
+        t_ns: np.ndarray,
+        counts: dict[str, int],
+        meta: dict[str, Any],
+    ) -> StreamData:
+        p: RosbagParams = self.params
+        src = bag.label
+        status = f["status"].astype(np.int64)
+        keep = status != -1
+        if (~keep).any():
+            counts["no_fix"] = int((~keep).sum())
+        if not keep.any():
+            raise InputError(
+                f"{src}: topic {p.topic}: every NavSatFix has status NO_FIX, expected position fixes"
+            )
+        idx = np.flatnonzero(keep)
+        t_keep = t_ns[idx]
+        self._times_kept(bag, p.topic, t_keep, idx)
+        t = _stamps_to_s(t_keep)
+        lla = f["lla"][idx]
+        n = idx.size
+        quality = np.zeros(n)
+        for code, q in NAVSAT_STATUS_TO_Q.items():
+            quality[status[idx] == code] = q
+        cov = f["cov"][idx]
+        ctype = f["cov_type"][idx].astype(np.int64)
+        min_type = {"known": 2, "approximated": 1, "ignore": 99}[p.position_covariance]
+        use = ctype >= min_type
+        var_ned = cov[:, [4, 0, 8]]  # ENU (E, N, U) diagonal -> N, E, D
+        pos_std = np.full((n, 3), np.nan)
+        with np.errstate(invalid="ignore"):
+            pos_std[use] = np.sqrt(var_ned[use])
+        bad_var = use & ~(np.isfinite(var_ned) & (var_ned > 0)).all(axis=1)
+        if bad_var.any():
+            k = int(np.flatnonzero(bad_var)[0])
+            raise InputError(
+                f"{src}: topic {p.topic} message {int(idx[k]) + 1}: position_covariance diagonal "
+                f"{var_ned[k].tolist()} with covariance_type {int(ctype[k])}, expected positive variances"
+            )
+        meta["position_covariance_epochs"] = int(use.sum())
+        vel = np.full((n, 3), np.nan)
+        vel_std = np.full((n, 3), np.nan)
+        if p.velocity_topic is not None:
+            vtype, vf, vt_ns = self._whole(
+                bag, "gps", p.velocity_topic, "velocity_topic", MSG_TYPES["velocity"]
+            )
+            self._times(bag, p.velocity_topic, vt_ns, 0, None)
+            v_ned = vf["linear"] @ ENU_TO_NED.T
+            if vtype == TWIST_COV:
+                c = vf["cov"][:, [7, 0, 14]]  # twist covariance: linear y (N), x (E), z (U)
+                known = (np.isfinite(c) & (c > 0)).all(axis=1)
+                v_std = np.full(c.shape, np.nan)
+                v_std[known] = np.sqrt(c[known])
+            else:
+                v_std = np.full(v_ned.shape, np.nan)
+            j = np.searchsorted(vt_ns, t_keep)
+            lo = np.clip(j - 1, 0, vt_ns.size - 1)
+            hi = np.clip(j, 0, vt_ns.size - 1)
+            d_lo = np.abs(t_keep - vt_ns[lo])
+            d_hi = np.abs(vt_ns[hi] - t_keep)
+            best = np.where(d_hi < d_lo, hi, lo)
+            dist = np.minimum(d_lo, d_hi)
+            tol_ns = int(round(p.velocity_tolerance_s * 1e9))
+            ok = dist <= tol_ns
+            vel[ok] = v_ned[best[ok]]
+            vel_std[ok] = v_std[best[ok]]
+            unmatched = int((~ok).sum())
+            if unmatched:
+                counts["velocity_unmatched"] = unmatched
+            unused = vt_ns.size - np.unique(best[ok]).size
+            if unused:
+                counts["velocity_unused"] = int(unused)
+            inexact = int((ok & (dist > 0)).sum())
+            if inexact:
+                counts["velocity_inexact"] = inexact
+            meta.update(
+                {
+                    "velocity_topic": p.velocity_topic,
+                    "velocity_msgtype": vtype,
+                    "velocity_match": f"nearest stamp within {p.velocity_tolerance_s:g} s",
+                    "velocity_matched": int(ok.sum()),
+                    "velocity_max_offset_s": float(dist[ok].max()) * 1e-9 if ok.any() else None,
+                }
+            )
+        cols = {
+            "lat_rad": np.deg2rad(lla[:, 0]),
+            "lon_rad": np.deg2rad(lla[:, 1]),
+            "h_m": lla[:, 2].copy(),
+            "vel_n_mps": vel,
+            "sats": np.full(n, np.nan),
+            "pdop": np.full(n, np.nan),
+            "pos_std_m": pos_std,
+            "vel_std_mps": vel_std,
+            "quality": quality,
+        }
+        return StreamData("gps", t, cols, src, counts, meta)
+
+    def _times_kept(self, bag: _Bag, topic: str, t_ns: np.ndarray, idx: np.ndarray) -> None:
+        bad = np.flatnonzero(np.diff(t_ns) <= 0)
+        if bad.size:
+            k = int(bad[0]) + 1
+            which = "header.stamp" if self.params.time == "header" else "receive time"
+            raise InputError(
+                f"{bag.label}: topic {topic} message {int(idx[k]) + 1}: {which} "
+                f"{float(_stamps_to_s(t_ns[k : k + 1])[0]):.9f} s is not after the previous fix's, "
+                "expected increasing times"
+            )
