@@ -11,7 +11,6 @@ simulated 1 h drive (100 Hz IMU, 1 Hz NavSatFix + velocity, 10 Hz odometry) in e
 
 from __future__ import annotations
 
-import shutil
 import sys
 import tempfile
 import time
@@ -616,36 +615,41 @@ def test_cli_exit_2_one_line(small_bag: Path, tmp_path: Path, capsys: pytest.Cap
 
 # ---- the read-rate benchmark (not a test) ---------------------------------------------------------
 def _bench(minutes: float, out: Path) -> None:
-    """Write a simulated drive of ``minutes`` to each storage; time reading every stream."""
+    """Write a simulated drive of ``minutes`` to each storage (kept for the next call); time
+    reading the imu, gps (+ velocity) and odometer streams, wall clock and CPU time."""
     from fusionkit.sim.simulate import write_streaming
 
-    if out.exists():
-        shutil.rmtree(out)
     drive = out / "drive"
     scenario = ROOT / "configs" / "scenarios" / "long_1h.yaml"
-    t0 = time.perf_counter()
-    write_streaming(scenario, drive, seed=1)
-    print(f"simulated {scenario.name} in {time.perf_counter() - t0:.1f} s")
+    if not (drive / "scenario.json").is_file():
+        t0 = time.perf_counter()
+        write_streaming(scenario, drive, seed=1)
+        print(f"simulated {scenario.name} in {time.perf_counter() - t0:.1f} s")
     for storage in STORAGES:
-        topics = drive_topics(drive, storage)
-        if minutes < 60:
+        bag = out / (f"bench_{storage}" + (".bag" if storage == "ros1" else ""))
+        if not bag.exists():
+            topics = drive_topics(drive, storage)
             stop = int(minutes * 60e9)
             topics = {k: (mt, [r for r in rows if r[0] < stop]) for k, (mt, rows) in topics.items()}
-        del topics["/imu/mag"]
-        n = sum(len(rows) for _, rows in topics.values())
-        t0 = time.perf_counter()
-        bag = write_bag(out / f"bench_{storage}", storage, topics)
-        print(f"{storage}: wrote {n} messages in {time.perf_counter() - t0:.1f} s")
-        t0 = time.perf_counter()
+            del topics["/imu/mag"]
+            n = sum(len(rows) for _, rows in topics.values())
+            t0 = time.perf_counter()
+            bag = write_bag(out / f"bench_{storage}", storage, topics)
+            print(f"{storage}: wrote {n} messages in {time.perf_counter() - t0:.1f} s")
+        t0, c0 = time.perf_counter(), time.process_time()
         got = 0
-        for _ in RosbagReader(RosbagParams(topic="/imu/data")).iter_blocks(bag, "imu"):
-            got += len(_)
+        for b in RosbagReader(RosbagParams(topic="/imu/data")).iter_blocks(bag, "imu"):
+            got += len(b)
         got += (
             len(RosbagReader(RosbagParams(topic="/fix", velocity_topic="/fix_velocity")).read(bag, "gps")) * 2
         )
         got += len(RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer"))
-        dt = time.perf_counter() - t0
-        print(f"{storage}: read {got} messages in {dt:.2f} s = {got / dt / 1e3:.0f} k messages/s")
+        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+        print(
+            f"{storage}: read {got} messages in {dt:.2f} s wall = {got / dt / 1e3:.0f} k messages/s; "
+            f"{cpu:.2f} s CPU = {got / cpu / 1e3:.0f} k messages/s of CPU time",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

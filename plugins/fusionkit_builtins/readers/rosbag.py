@@ -28,6 +28,7 @@ See ``docs/ros.md``.
 
 from __future__ import annotations
 
+import functools
 import operator
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -53,6 +54,7 @@ __all__ = ["RosbagParams", "RosbagReader", "NAVSAT_STATUS_TO_Q", "MSG_TYPES", "F
 FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
 #: ENU -> NED (swap the horizontal axes, flip the vertical).
 ENU_TO_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+_FLU_SIGN = np.diag(FLU_TO_FRD).copy()
 
 #: sensor_msgs/NavSatStatus.status -> RTKLIB Q (the gps stream's ``quality``): FIX (0) is a
 #: single-point fix (5), SBAS_FIX (1) SBAS (3), GBAS_FIX (2) ground-based augmentation, i.e. DGPS
@@ -262,7 +264,6 @@ class _Bag:
     def __init__(self, path: Path):
         try:
             from rosbags.highlevel import AnyReader
-            from rosbags.typesys import Stores, get_typestore
         except ImportError:  # pragma: no cover - the extra is not installed
             raise InputError(
                 f"{path}: format: rosbag needs the rosbags library: pip install 'fusionkit[ros]'"
@@ -280,8 +281,9 @@ class _Bag:
                 f"{path}: not a bag, expected a ROS 1 .bag file, a ROS 2 bag directory or its "
                 ".db3/.mcap file beside metadata.yaml"
             )
-        self.ros2 = bag.is_dir()
-        store = get_typestore(Stores.ROS2_HUMBLE if self.ros2 else Stores.ROS1_NOETIC)
+        self.ros2 = bag.is_dir() or bag.suffix != ".bag"
+        self.route = ""
+        store = _typestore(self.ros2)
         try:
             self.reader = AnyReader([bag], default_typestore=store)
             self.reader.open()
@@ -315,37 +317,153 @@ class _Bag:
         return conns, types[0], count
 
     def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
-        """Raw messages of a topic in blocks: (raw bytes, receive times [ns])."""
-        gen = self.reader.messages(connections=conns)
+        """Raw messages of a topic in blocks of ``block``: (raw bytes, receive times [ns]), in the
+        bag's order (receive time). A ROS 2 bag of one uncompressed sqlite3 or indexed mcap file is
+        read without rosbags' per-message generator (``_sqlite_source``, ``_mcap_source``)."""
+        src = self._fast_source(conns)
+        self.route = "rosbags messages()" if src is None else src[0]
+        batches = src[1] if src is not None else self._generic_source(conns, block)
         done = 0
+        raws: list[bytes] = []
+        recv: list[np.ndarray] = []
+        have = 0
+        try:
+            for r, t in batches:
+                raws.extend(r)
+                recv.append(t)
+                have += len(r)
+                while have >= block:
+                    rt = np.concatenate(recv)
+                    yield raws[:block], rt[:block]
+                    done += block
+                    raws, recv, have = raws[block:], [rt[block:]], have - block
+        except InputError:
+            raise
+        except Exception as err:  # noqa: BLE001 - a truncated or corrupt bag
+            raise InputError(
+                f"{self.label}: topic {topic} message {done + have + 1}: cannot read the bag "
+                f"(truncated or corrupt?): {_why(err)}"
+            ) from None
+        if have:
+            yield raws, np.concatenate(recv)
+
+    def _generic_source(self, conns: Any, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
+        gen = self.reader.messages(connections=conns)
         while True:
             raws: list[bytes] = []
             recv: list[int] = []
-            try:
-                for _, ts, raw in gen:
-                    raws.append(raw)
-                    recv.append(ts)
-                    if len(raws) >= block:
-                        break
-            except Exception as err:  # noqa: BLE001 - a truncated or corrupt bag
-                raise InputError(
-                    f"{self.label}: topic {topic} message {done + len(raws) + 1}: cannot read the bag "
-                    f"(truncated or corrupt?): {_why(err)}"
-                ) from None
+            for _, ts, raw in gen:
+                raws.append(raw)
+                recv.append(ts)
+                if len(raws) >= block:
+                    break
             if not raws:
                 return
-            done += len(raws)
             yield raws, np.asarray(recv, np.int64)
             if len(raws) < block:
                 return
+
+    def _fast_source(self, conns: Any) -> tuple[str, Iterator[tuple[list[bytes], np.ndarray]]] | None:
+        """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
+        if not self.ros2 or len(self.reader.readers) != 1:
+            return None
+        top = getattr(self.reader.readers[0], "storage", None)
+        storages = getattr(top, "storages", [top])
+        meta = getattr(top, "metadata", None)
+        if len(storages) != 1 or getattr(meta, "compression_mode", None):
+            return None
+        st = storages[0]
+        ids = sorted({int(c.id) for c in conns})
+        kind = type(st).__name__
+        if kind == "Sqlite3Reader" and isinstance(getattr(st, "path", None), Path):
+            return "sqlite3 bulk query", _sqlite_source(st.path, ids)
+        if (
+            kind == "McapReader"
+            and getattr(st, "chunks", None)
+            and isinstance(getattr(st, "path", None), Path)
+        ):
+            chunks = [c for c in st.chunks if any(c.message_index_offsets.get(i) for i in ids)]
+            spans = sorted((c.message_start_time, c.message_end_time) for c in chunks)
+            if any(b[0] < a[1] for a, b in zip(spans, spans[1:], strict=False)):
+                return None  # chunks overlap in time: rosbags merges them
+            chunks.sort(key=lambda c: c.message_start_time)
+            return "mcap chunk + message index", _mcap_source(st.path, chunks, ids)
+        return None
 
     def deserialize(self, raw: bytes, msgtype: str) -> Any:
         return self.reader.deserialize(raw, msgtype)
 
 
+@functools.lru_cache(maxsize=2)
+def _typestore(ros2: bool) -> Any:
+    """The default message definitions (for bags without their own), built once per process."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE if ros2 else Stores.ROS1_NOETIC)
+
+
 def _why(err: BaseException) -> str:
     text = " ".join(str(a) for a in err.args) if err.args else type(err).__name__
     return " ".join(text.split()) or type(err).__name__
+
+
+def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+    """rosbag2 sqlite3 storage: ``messages(topic_id, timestamp, data)``, fetched in batches."""
+    import sqlite3
+
+    con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+    try:
+        q = ",".join("?" * len(ids))
+        cur = con.execute(
+            f"SELECT timestamp, data FROM messages WHERE topic_id IN ({q}) ORDER BY timestamp", ids
+        )
+        while rows := cur.fetchmany(1 << 16):
+            ts, raws = zip(*rows, strict=True)
+            yield list(raws), np.fromiter(ts, np.int64, len(ts))
+    finally:
+        con.close()
+
+
+def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+    """MCAP: per chunk, the channels' message index records (log time, offset) locate the
+    messages in the decompressed chunk; lengths come from the record headers, all in numpy."""
+    import struct
+
+    from rosbags.rosbag2.storage_mcap import decompress
+
+    rec_dt = np.dtype([("t", "<u8"), ("o", "<u8")])
+    with open(path, "rb") as fh:
+        for c in chunks:
+            parts = []
+            for cid in ids:
+                off = c.message_index_offsets.get(cid)
+                if not off:
+                    continue
+                fh.seek(off)
+                head = fh.read(15)
+                op, _, ch, nbytes = struct.unpack("<BQHI", head)
+                if op != 0x07 or ch != cid:
+                    raise ValueError(f"message index at byte {off} is not channel {cid}'s")
+                parts.append(np.frombuffer(fh.read(nbytes), rec_dt))
+            if not parts:
+                continue
+            idx = np.concatenate(parts)
+            idx = idx[np.argsort(idx["t"], kind="stable")]
+            fh.seek(c.chunk_start_offset + 9 + 24)
+            (crc,) = struct.unpack("<I", fh.read(4))
+            fh.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
+            data = decompress(fh.read(c.compressed_size), c.compression, c.uncompressed_size, crc)
+            buf = np.frombuffer(data, np.uint8)
+            o = idx["o"].astype(np.int64)
+            if o.size and (o.max() + 31 > buf.size):
+                raise ValueError("message index points beyond its chunk")
+            opc = buf[o]
+            rec_len = buf[o[:, None] + 1 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
+            if (opc != 0x05).any() or (rec_len < 22).any() or (o + 9 + rec_len > buf.size).any():
+                raise ValueError("message index does not point at message records")
+            starts = (o + 31).tolist()
+            ends = (o + 9 + rec_len).tolist()
+            yield list(map(data.__getitem__, map(slice, starts, ends))), idx["t"].astype(np.int64)
 
 
 class RosbagReader(BaseReader):
@@ -476,8 +594,8 @@ class RosbagReader(BaseReader):
             ):
                 t = self._times(bag, p.topic, t_ns, first, prev)
                 prev = int(t_ns[-1])
-                gyro = f["gyro"] @ FLU_TO_FRD.T
-                acc = f["acc"] @ FLU_TO_FRD.T
+                gyro = f["gyro"] * _FLU_SIGN  # = f["gyro"] @ FLU_TO_FRD.T, exactly
+                acc = f["acc"] * _FLU_SIGN
                 for key, name in (("gyro_cov0", "angular_velocity"), ("acc_cov0", "linear_acceleration")):
                     miss = np.flatnonzero(f[key] == -1.0)
                     if miss.size:
@@ -525,7 +643,7 @@ class RosbagReader(BaseReader):
                 return StreamData(stream, t, {"speed_mps": f["linear"][:, 0].copy()}, src, counts, meta)
             if stream == "magnetometer":
                 t = self._times(bag, p.topic, t_ns, 0, None)
-                mag = (f["field"] * 1e6) @ FLU_TO_FRD.T
+                mag = (f["field"] * 1e6) * _FLU_SIGN
                 return StreamData(stream, t, {"mag_uT": mag}, src, counts, meta)
             return self._gps(bag, f, t_ns, counts, meta)
         finally:
