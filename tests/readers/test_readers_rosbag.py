@@ -11,6 +11,7 @@ simulated 1 h drive (100 Hz IMU, 1 Hz NavSatFix + velocity, 10 Hz odometry) in e
 
 from __future__ import annotations
 
+import json
 import sys
 import tempfile
 import time
@@ -228,6 +229,21 @@ def sim_drive(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def drive_bag(sim_drive: Path) -> Any:
+    """The simulated drive as a bag of each storage, written once: ``drive_bag(storage)``."""
+    cache: dict[str, Path] = {}
+
+    def get(storage: str) -> Path:
+        if storage not in cache:
+            cache[storage] = write_bag(
+                sim_drive.parent / f"bag_{storage}", storage, drive_topics(sim_drive, storage)
+            )
+        return cache[storage]
+
+    return get
+
+
+@pytest.fixture(scope="module")
 def csv_run(sim_drive: Path) -> Path:
     from fusionkit.engine.run import run_config
 
@@ -240,30 +256,31 @@ def csv_run(sim_drive: Path) -> Path:
 # ---- round trips ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("storage", STORAGES)
 def test_simulated_drive_round_trip_gives_the_csv_trajectory(
-    storage: str, sim_drive: Path, csv_run: Path
+    storage: str, sim_drive: Path, csv_run: Path, drive_bag: Any
 ) -> None:
     from fusionkit.engine.run import run_config
 
     base = sim_drive.parent
-    bag = write_bag(base / f"bag_{storage}", storage, drive_topics(sim_drive, storage))
+    bag = drive_bag(storage)
     cfg = _config(base / f"bag_{storage}.yaml", BAG_INPUTS.format(bag=bag))
     out = base / f"bag_{storage}_run"
     report = run_config(cfg, out_dir=out)
     a, mode_a = _trajectory(csv_run)
     b, mode_b = _trajectory(out)
     assert a.shape == b.shape and a.shape[0] > 2000
-    assert mode_a == mode_b
+    assert mode_a == mode_b and "PRED" in mode_b  # the outage [205, 220] was bridged alike
     assert np.max(np.abs(a - b)) <= 1e-9
     assert report["counts"]["imu_samples"] == 24000
-    # the velocity topic matched every position epoch exactly, nothing was dropped
-    assert "gps" not in report.get("input_counts", {}) or not report["input_counts"]["gps"]
+    csv_report = json.loads((csv_run / "report.json").read_text())
+    assert report["counts"] == csv_report["counts"]  # the same epochs used, withheld, rejected
+    assert report["n_rejections"] == csv_report["n_rejections"]
 
 
-def test_streams_equal_the_native_reader_output(sim_drive: Path) -> None:
+def test_streams_equal_the_native_reader_output(sim_drive: Path, drive_bag: Any) -> None:
     """Stream by stream (before the pipeline): FLU/ENU -> FRD/NED and T -> uT undo the writer."""
     from fusionkit_builtins.readers import CsvParams, FusionkitCsvReader
 
-    bag = write_bag(sim_drive.parent / "streams_mcap", "mcap", drive_topics(sim_drive, "mcap"))
+    bag = drive_bag("mcap")
     native = FusionkitCsvReader(CsvParams())
     cases = {
         "imu": ("imu.csv", {"topic": "/imu/data", "instantaneous": False}),
