@@ -303,6 +303,35 @@ def test_streams_equal_the_native_reader_output(sim_drive: Path, drive_bag: Any)
     assert np.isnan(gps.columns["sats"]).all() and np.isnan(gps.columns["pdop"]).all()
 
 
+ROUTES = {
+    "ros1": "ros1 chunk + index records",
+    "sqlite3": "sqlite3 bulk query",
+    "mcap": "mcap chunk + message index",
+}
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_bulk_raw_reads_equal_rosbags_messages(
+    storage: str, drive_bag: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The bulk route of each storage gives exactly what rosbags' messages() gives."""
+    from fusionkit_builtins.readers import rosbag as rb
+
+    bag = drive_bag(storage)
+    opts = {"imu": {"topic": "/imu/data"}, "gps": {"topic": "/fix", "velocity_topic": "/fix_velocity"}}
+    fast = {k: RosbagReader(RosbagParams(**o)).read(bag, k) for k, o in opts.items()}
+    monkeypatch.setattr(rb._Bag, "_fast_source", lambda self, conns: None)
+    monkeypatch.setattr(rb, "_Ros1Index", None)  # ROS 1: rosbags opens the bag too
+    slow = {k: RosbagReader(RosbagParams(**o)).read(bag, k) for k, o in opts.items()}
+    for k in opts:
+        assert (
+            fast[k].meta["raw_read"] == ROUTES[storage] and slow[k].meta["raw_read"] == "rosbags messages()"
+        )
+        np.testing.assert_array_equal(fast[k].t, slow[k].t)
+        for c in fast[k].columns:
+            np.testing.assert_array_equal(fast[k].columns[c], slow[k].columns[c])
+
+
 def test_drive_0708_excerpt_as_a_bag_gives_the_same_trajectory(tmp_path: Path) -> None:
     """The real excerpt (RTKLIB IMU CSV + .pos) written to a ROS 2 bag runs to the same trajectory."""
     from fusionkit_builtins.readers import RtklibImuParams, RtklibImuReader, RtklibPosParams, RtklibPosReader

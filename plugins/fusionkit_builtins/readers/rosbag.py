@@ -30,9 +30,10 @@ from __future__ import annotations
 
 import functools
 import operator
+import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 from pydantic import Field
@@ -283,24 +284,37 @@ class _Bag:
             )
         self.ros2 = bag.is_dir() or bag.suffix != ".bag"
         self.route = ""
+        self.ros1: _Ros1Index | None = None
+        self.reader: Any = None
+        if not self.ros2:
+            try:  # rosbags' ROS 1 reader builds a Python object per message when it opens
+                self.ros1 = _Ros1Index(bag)
+                self.connections: list[Any] = self.ros1.connections
+                return
+            except Exception:  # noqa: BLE001,S110 - anything unusual: rosbags reads it (or says why not)
+                self.ros1 = None
         store = _typestore(self.ros2)
         try:
             self.reader = AnyReader([bag], default_typestore=store)
             self.reader.open()
         except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
             raise InputError(f"{path}: cannot open the bag: {_why(err)}") from None
+        self.connections = list(self.reader.connections)
 
     def close(self) -> None:
         try:
-            self.reader.close()
+            if self.ros1 is not None:
+                self.ros1.close()
+            if self.reader is not None:
+                self.reader.close()
         except Exception:  # noqa: BLE001,S110 - closing a broken bag
             pass
 
     def topic(self, topic: str, stream: str, accepted: tuple[str, ...], key: str) -> tuple[Any, str, int]:
         """The connections, message type and message count of ``topic``; errors name what is there."""
-        conns = [c for c in self.reader.connections if c.topic == topic]
+        conns = [c for c in self.connections if c.topic == topic]
         if not conns:
-            have = sorted({(c.topic, c.msgtype) for c in self.reader.connections})
+            have = sorted({(c.topic, c.msgtype) for c in self.connections})
             listing = ", ".join(f"{t} ({m})" for t, m in have) or "none"
             raise InputError(
                 f"{self.label}: inputs.{stream}.{key}: no topic {topic} in the bag; it has: {listing}"
@@ -365,6 +379,8 @@ class _Bag:
 
     def _fast_source(self, conns: Any) -> tuple[str, Iterator[tuple[list[bytes], np.ndarray]]] | None:
         """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
+        if self.ros1 is not None:
+            return "ros1 chunk + index records", self.ros1.source(sorted({int(c.id) for c in conns}))
         if not self.ros2 or len(self.reader.readers) != 1:
             return None
         top = getattr(self.reader.readers[0], "storage", None)
@@ -391,6 +407,8 @@ class _Bag:
         return None
 
     def deserialize(self, raw: bytes, msgtype: str) -> Any:
+        if self.reader is None:
+            return _typestore(False).deserialize_ros1(raw, msgtype)
         return self.reader.deserialize(raw, msgtype)
 
 
@@ -405,6 +423,145 @@ def _typestore(ros2: bool) -> Any:
 def _why(err: BaseException) -> str:
     text = " ".join(str(a) for a in err.args) if err.args else type(err).__name__
     return " ".join(text.split()) or type(err).__name__
+
+
+class _Conn(NamedTuple):
+    id: int
+    topic: str
+    msgtype: str
+    msgcount: int
+
+
+def _record_header(fh: Any) -> dict[str, bytes]:
+    """A ROS 1 record header: u32 length, then fields ``u32 len, name=value``."""
+    (n,) = struct.unpack("<I", fh.read(4))
+    buf = fh.read(n)
+    if len(buf) != n:
+        raise ValueError("record header cut short")
+    return _fields(buf)
+
+
+def _fields(buf: bytes) -> dict[str, bytes]:
+    out: dict[str, bytes] = {}
+    i = 0
+    while i < len(buf):
+        (n,) = struct.unpack_from("<I", buf, i)
+        name, _, value = buf[i + 4 : i + 4 + n].partition(b"=")
+        out[name.decode()] = value
+        i += 4 + n
+    return out
+
+
+def _ros_type(name: str) -> str:
+    """ROS 1 ``pkg/Type`` -> ``pkg/msg/Type`` (rosbags' names)."""
+    pkg, _, typ = name.rpartition("/")
+    return name if "/msg/" in name or not pkg else f"{pkg}/msg/{typ}"
+
+
+class _Ros1Index:
+    """A ROS 1 (v2.0) bag's connections and chunk index, read with a few records per chunk.
+
+    Message offsets come from each chunk's index data records as numpy arrays. Anything it does
+    not know (encryption, no index, overlapping chunks) raises, and rosbags reads the bag instead.
+    """
+
+    def __init__(self, path: Path):
+        self.fh = open(path, "rb")  # noqa: SIM115 - closed by close()
+        try:
+            self._open()
+        except BaseException:
+            self.fh.close()
+            raise
+
+    def _open(self) -> None:
+        fh = self.fh
+        if fh.readline() != b"#ROSBAG V2.0\n":
+            raise ValueError("not a ROS bag v2.0")
+        h = _record_header(fh)
+        if h.get("op") != b"\x03" or h.get("encryptor"):
+            raise ValueError("no bag header, or encrypted")
+        (index_pos,) = struct.unpack("<Q", h["index_pos"])
+        (n_conn,) = struct.unpack("<I", h["conn_count"])
+        (n_chunk,) = struct.unpack("<I", h["chunk_count"])
+        if index_pos == 0:
+            raise ValueError("not indexed")
+        fh.seek(index_pos)
+        conns: dict[int, tuple[str, str]] = {}
+        for _ in range(n_conn):
+            h = _record_header(fh)
+            (n,) = struct.unpack("<I", fh.read(4))
+            d = _fields(fh.read(n))
+            if h.get("op") != b"\x07":
+                raise ValueError("expected a connection record")
+            conns[struct.unpack("<I", h["conn"])[0]] = (h["topic"].decode(), _ros_type(d["type"].decode()))
+        self.chunks: list[tuple[int, int, int, dict[int, int]]] = []
+        counts: dict[int, int] = dict.fromkeys(conns, 0)
+        for _ in range(n_chunk):
+            h = _record_header(fh)
+            if h.get("op") != b"\x06" or struct.unpack("<I", h["ver"])[0] != 1:
+                raise ValueError("expected a version 1 chunk info record")
+            (pos,) = struct.unpack("<Q", h["chunk_pos"])
+            t0 = struct.unpack("<II", h["start_time"])
+            t1 = struct.unpack("<II", h["end_time"])
+            (n,) = struct.unpack("<I", fh.read(4))
+            pairs = np.frombuffer(fh.read(n), "<u4").reshape(-1, 2)
+            per = {int(c): int(k) for c, k in pairs}
+            for c, k in per.items():
+                counts[c] = counts.get(c, 0) + k
+            self.chunks.append((pos, t0[0] * 10**9 + t0[1], t1[0] * 10**9 + t1[1], per))
+        self.connections = [_Conn(c, t, m, counts.get(c, 0)) for c, (t, m) in conns.items()]
+
+    def close(self) -> None:
+        self.fh.close()
+
+    def source(self, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+        chunks = sorted((c for c in self.chunks if any(c[3].get(i) for i in ids)), key=lambda c: c[1])
+        if any(b[1] < a[2] for a, b in zip(chunks, chunks[1:], strict=False)):
+            raise ValueError("chunks overlap in time (reindex the bag)")
+        import bz2
+
+        import lz4.frame
+
+        idx_dt = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
+        fh = self.fh
+        for pos, _, _, per in chunks:
+            fh.seek(pos)
+            h = _record_header(fh)
+            (n,) = struct.unpack("<I", fh.read(4))
+            comp = h.get("compression", b"none").decode()
+            raw = fh.read(n)
+            if len(raw) != n:
+                raise ValueError("chunk cut short")
+            data = (
+                raw if comp == "none" else bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
+            )
+            parts = []
+            for _ in range(len(per)):
+                ih = _record_header(fh)
+                (m,) = struct.unpack("<I", fh.read(4))
+                body = fh.read(m)
+                if struct.unpack("<I", ih["conn"])[0] in ids:
+                    parts.append(np.frombuffer(body, idx_dt))
+            idx = np.concatenate(parts)
+            t = idx["sec"].astype(np.int64) * 1_000_000_000 + idx["nsec"].astype(np.int64)
+            order = np.argsort(t, kind="stable")
+            t, off = t[order], idx["off"][order].astype(np.int64)
+            buf = np.frombuffer(data, np.uint8)
+            if off.size and off.max() + 8 > buf.size:
+                raise ValueError("index points beyond its chunk")
+            hl = buf[off[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
+            if off.size and (off + 8 + hl).max() > buf.size:
+                raise ValueError("message record cut short")
+            dl = buf[(off + 4 + hl)[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
+            starts = off + 8 + hl
+            if (starts + dl > buf.size).any():
+                raise ValueError("message data cut short")
+            if (
+                off.size
+                and _fields(data[int(off[0]) + 4 : int(off[0]) + 4 + int(hl[0])]).get("op") != b"\x02"
+            ):
+                raise ValueError("index does not point at message data")
+            yield list(map(data.__getitem__, map(slice, starts.tolist(), (starts + dl).tolist()))), t
 
 
 def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
@@ -427,8 +584,6 @@ def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np
 def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
     """MCAP: per chunk, the channels' message index records (log time, offset) locate the
     messages in the decompressed chunk; lengths come from the record headers, all in numpy."""
-    import struct
-
     from rosbags.rosbag2.storage_mcap import decompress
 
     rec_dt = np.dtype([("t", "<u8"), ("o", "<u8")])
@@ -578,6 +733,7 @@ class RosbagReader(BaseReader):
             "time": "header.stamp" if self.params.time == "header" else "bag receive time",
             "time_system": "ROS time (the bag's clock; usually UTC Unix time)",
             "frames": "FLU/ENU converted to FRD/NED",
+            "raw_read": bag.route,
         }
 
     # -- streams ---------------------------------------------------------------------------------
