@@ -260,11 +260,14 @@ def _stamps_to_s(ns: np.ndarray) -> np.ndarray:
 
 
 class _Bag:
-    """An open bag (rosbags ``AnyReader``) and the errors its library raises, as InputError."""
+    """An open bag (rosbags' ROS 1 or ROS 2 ``Reader``, or ``_Ros1Index``) and the errors its
+    library raises, as InputError. Messages are deserialised (the cross-check) with rosbags' own
+    definitions of the standard types (``_typestore``), built once per process."""
 
     def __init__(self, path: Path):
         try:
-            from rosbags.highlevel import AnyReader
+            from rosbags.rosbag1 import Reader as Reader1
+            from rosbags.rosbag2 import Reader as Reader2
         except ImportError:  # pragma: no cover - the extra is not installed
             raise InputError(
                 f"{path}: format: rosbag needs the rosbags library: pip install 'fusionkit[ros]'"
@@ -293,9 +296,8 @@ class _Bag:
                 return
             except Exception:  # noqa: BLE001,S110 - anything unusual: rosbags reads it (or says why not)
                 self.ros1 = None
-        store = _typestore(self.ros2)
         try:
-            self.reader = AnyReader([bag], default_typestore=store)
+            self.reader = Reader2(bag) if self.ros2 else Reader1(bag)
             self.reader.open()
         except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
             raise InputError(f"{path}: cannot open the bag: {_why(err)}") from None
@@ -381,9 +383,9 @@ class _Bag:
         """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
         if self.ros1 is not None:
             return "ros1 chunk + index records", self.ros1.source(sorted({int(c.id) for c in conns}))
-        if not self.ros2 or len(self.reader.readers) != 1:
+        if not self.ros2:
             return None
-        top = getattr(self.reader.readers[0], "storage", None)
+        top = getattr(self.reader, "storage", None)
         storages = getattr(top, "storages", [top])
         meta = getattr(top, "metadata", None)
         if len(storages) != 1 or getattr(meta, "compression_mode", None):
@@ -407,9 +409,9 @@ class _Bag:
         return None
 
     def deserialize(self, raw: bytes, msgtype: str) -> Any:
-        if self.reader is None:
-            return _typestore(False).deserialize_ros1(raw, msgtype)
-        return self.reader.deserialize(raw, msgtype)
+        if self.ros2:
+            return _typestore(True).deserialize_cdr(raw, msgtype)
+        return _typestore(False).deserialize_ros1(raw, msgtype)
 
 
 @functools.lru_cache(maxsize=2)
