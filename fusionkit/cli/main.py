@@ -165,6 +165,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return int(run(Path(args.run_a), Path(args.run_b), Path(args.out) if args.out else None))
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from fusionkit.study.export import cmd_export as run
+
+    return int(run(Path(args.run_dir), args.format, args.smoothed, Path(args.out) if args.out else None,
+                   args.spacing_m))  # fmt: skip
+
+
 def cmd_allan(args: argparse.Namespace) -> int:
     from fusionkit.eval.allan import cmd_allan as run
 
@@ -233,6 +240,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None)
     _common(p, sets=False)
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("export", help="the trajectory, outages and GNSS fixes for map tools")
+    p.add_argument("run_dir")
+    p.add_argument("--format", required=True, choices=["geojson", "kml", "gpx"])
+    p.add_argument("--smoothed", action="store_true", help="export trajectory_smoothed.csv")
+    p.add_argument("--out", default=None, metavar="FILE", help="default RUN_DIR/trajectory[_smoothed].EXT")
+    p.add_argument("--spacing-m", type=float, default=1.0, metavar="M",
+                   help="thin the line: one point per M metres driven (0: every row)")  # fmt: skip
+    _common(p, sets=False)
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("allan", help="Allan deviation of a static IMU recording")
     p.add_argument("file")

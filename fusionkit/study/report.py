@@ -143,8 +143,10 @@ def read_events(path: Path) -> list[dict[str, Any]]:
 class RunData:
     """Everything of one run directory that the plots use."""
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, inputs: bool = True, imu: bool = True) -> None:
+        """``inputs=False``: the run directory's files only; ``imu=False``: no IMU blocks."""
         self.dir = run_dir
+        self._want_imu = imu
         self.name = run_dir.resolve().name
         self.traj = read_trajectory(run_dir / "trajectory.csv")
         rp = run_dir / "report.json"
@@ -162,9 +164,47 @@ class RunData:
             (float(a), float(b))
             for a, b in (self.report.get("outages") or self.resolved.get("outages") or [])
         ]
+        sm = run_dir / "trajectory_smoothed.csv"
+        self.smoothed = read_trajectory(sm) if sm.exists() else None
+        self.states_smoothed = read_table(run_dir / "states_smoothed.csv")
+        pp = run_dir / "provenance.json"
+        self.provenance: dict[str, Any] = json.loads(pp.read_text()) if pp.exists() else {}
+        w = self.report.get("warnings")
+        self.warnings: list[Any] = list(w) if isinstance(w, list) else []
+        t = self.traj["t"]
+        t_first = float(t[0]) if t.size else 0.0
+        #: the plots' time origin: the first trajectory row when times are large (GNSS seconds,
+        #: UNIX time), else 0 (a simulated drive's t), so that axes read seconds, not "+1.75e9"
+        self.t_axis0 = t_first if abs(t_first) >= 1e5 else 0.0
+        self.t_label = (
+            f"t - t0 [s]  (t0 = {self.t_axis0:.3f} s of the input files' time scale)"
+            if self.t_axis0
+            else "t [s]"
+        )
         self.notes: list[str] = []
         self.streams: dict[str, dict[str, np.ndarray]] = {}
-        self._load_inputs()
+        if inputs:
+            self._load_inputs()
+
+    def pred_spans(self) -> list[tuple[float, float]]:
+        """Stretches in PRED (no GNSS update applied) outside the configured outages
+        ``[(t0, t1), ...]``: too few satellites, rejected, low-quality or missing fixes."""
+        if getattr(self, "_pred", None) is None:
+            t = self.traj["t"]
+            pred = self.traj["mode"] == "PRED"
+            pred &= ~_in_windows(t, self.windows)
+            spans: list[tuple[float, float]] = []
+            if pred.any():
+                d = np.diff(pred.astype(np.int8), prepend=0, append=0)
+                starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+                for s, e in zip(starts, ends):
+                    a, b = float(t[s]), float(t[min(int(e) + 1, t.size - 1)])
+                    # the epoch or two of PRED that follow a configured outage belong to it
+                    if b - a < 2.0 and any(abs(a - w1) < 2.0 for _, w1 in self.windows):
+                        continue
+                    spans.append((a, b))
+            self._pred = spans
+        return list(self._pred)
 
     # inputs ------------------------------------------------------------------------------------
     def _load_inputs(self) -> None:
@@ -196,7 +236,7 @@ class RunData:
             }
         ts, accs, stride = [], [], 1
         kept = 0
-        for block in inputs.imu_blocks:
+        for block in inputs.imu_blocks if self._want_imu else ():
             ts.append(np.asarray(block.t)[::stride])
             accs.append(np.asarray(block.columns["acc_mps2"])[::stride])
             kept += len(ts[-1])
@@ -214,6 +254,8 @@ class RunData:
                           "roll_deg", "pitch_deg", "yaw_deg"),
             "imu": ("ax_mps2", "ay_mps2", "az_mps2"),
         }  # fmt: skip
+        if not self._want_imu:
+            cols.pop("imu")
         for stream, need in cols.items():
             entry = inputs.get(stream)
             if not isinstance(entry, Mapping) or not entry.get("path"):
@@ -270,9 +312,10 @@ class RunData:
         return {k: v[m] for k, v in gps.items()}
 
 
-def load_run(run_dir: Path) -> RunData:
-    """Read a run directory: trajectory, report, resolved config, optional CSVs and the inputs."""
-    return RunData(Path(run_dir))
+def load_run(run_dir: Path, inputs: bool = True, imu: bool = True) -> RunData:
+    """Read a run directory: trajectory, report, resolved config, optional CSVs and the inputs
+    (``inputs=False``: not them; ``imu=False``: all but the IMU)."""
+    return RunData(Path(run_dir), inputs, imu)
 
 
 # ============================================================================ drawing
@@ -296,19 +339,44 @@ def _figure(
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=DPI)
     return path
 
 
-def _shade(ax: Any, windows: Sequence[tuple[float, float]], label: bool = True) -> None:
-    for i, (a, b) in enumerate(windows):
+#: Figure resolution [dots per inch] of the PNGs (and of the images inlined in report.html).
+DPI = 100
+#: Styles used by every figure: one look per kind of GNSS fix and per kind of stretch.
+GPS_USED = {"marker": "o", "ls": "none", "ms": 3.5, "mfc": "none", "mec": "#555555", "mew": 0.7}
+GPS_WITHHELD = {"marker": "x", "ls": "none", "ms": 4.0, "color": "#c2185b", "mew": 1.0}
+OUTAGE_SPAN = {"color": "#c2185b", "alpha": 0.13, "lw": 0}
+PRED_SPAN = {"facecolor": "none", "edgecolor": "#777777", "hatch": "////", "alpha": 0.45, "lw": 0}
+NO_NAV_MODES = ("INIT", "COARSE")
+
+
+def _tx(run: RunData, t: Any) -> Any:
+    """Times on the plots' axis: seconds since :attr:`RunData.t_axis0`."""
+    return np.asarray(t, dtype=np.float64) - run.t_axis0
+
+
+def _time_axis(ax: Any, run: RunData) -> None:
+    from matplotlib.ticker import ScalarFormatter
+
+    fmt = ScalarFormatter(useOffset=False)
+    fmt.set_scientific(False)
+    ax.xaxis.set_major_formatter(fmt)
+    ax.set_xlabel(run.t_label)
+
+
+def _shade(ax: Any, run: RunData, label: bool = True) -> None:
+    """Configured outages (GNSS withheld) filled, other stretches without an applied GNSS
+    update (PRED: too few satellites, rejected or missing fixes) hatched."""
+    for i, (a, b) in enumerate(run.windows):
         ax.axvspan(
-            a,
-            b,
-            color="#b4436c",
-            alpha=0.12,
-            lw=0,
-            label="GPS outage" if label and i == 0 else None,
+            *_tx(run, [a, b]), **OUTAGE_SPAN, label="GNSS withheld (outage)" if label and i == 0 else None
+        )
+    for i, (a, b) in enumerate(run.pred_spans()):
+        ax.axvspan(
+            *_tx(run, [a, b]), **PRED_SPAN, label="no GNSS applied (PRED)" if label and i == 0 else None
         )
 
 
@@ -318,11 +386,35 @@ def _thin(*arrays: np.ndarray) -> list[np.ndarray]:
     return [a[::s] for a in arrays]
 
 
+def _gapped(t: np.ndarray, *ys: np.ndarray, factor: float = 5.0) -> list[np.ndarray]:
+    """``t, *ys`` with a NaN row inserted at each time gap longer than ``factor`` times the
+    median step, so that a line is not drawn across the gap (between outage windows, say)."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 3:
+        return [t, *ys]
+    dt = np.diff(t)
+    gap = np.flatnonzero(dt > factor * max(float(np.median(dt)), 1e-12)) + 1
+    if gap.size == 0:
+        return [t, *ys]
+    out = [np.insert(t, gap, np.nan)]
+    for y in ys:
+        out.append(np.insert(np.asarray(y, dtype=np.float64), gap, np.nan, axis=0))
+    return out
+
+
 def _in_windows(t: np.ndarray, windows: Sequence[tuple[float, float]]) -> np.ndarray:
     m = np.zeros(t.shape, bool)
     for a, b in windows:
         m |= (t >= a) & (t <= b)
     return m
+
+
+def _gps_points(ax: Any, run: RunData, t: np.ndarray, x: np.ndarray, y: np.ndarray, label: bool) -> None:
+    """GNSS fixes, used ones and withheld ones (inside a configured outage) in their own style."""
+    w = _in_windows(t, run.windows)
+    ax.plot(x[~w], y[~w], **GPS_USED, label="GNSS fix" if label else None)
+    if w.any():
+        ax.plot(x[w], y[w], **GPS_WITHHELD, label="GNSS fix withheld" if label else None)
 
 
 def plot_trajectory(run: RunData, path: Path) -> Path:
@@ -340,32 +432,18 @@ def plot_trajectory(run: RunData, path: Path) -> Path:
     gps = run.streams.get("gps")
     if gps is not None:
         gn = run.ne(gps, o)
-        w = _in_windows(gps["t"], run.windows)
-        a.plot(gn[~w, 1], gn[~w, 0], "o", ms=4, mfc="none", mec="#555555", mew=0.7, label="GPS")
-        if w.any():
-            a.plot(
-                gn[w, 1],
-                gn[w, 0],
-                "o",
-                ms=4,
-                mfc="none",
-                mec="#d1495b",
-                mew=0.9,
-                label="GPS withheld",
-            )
-    e_, n_ = _thin(ne[:, 1], ne[:, 0])
+        _gps_points(a, run, gps["t"], gn[:, 1], gn[:, 0], True)
+    nav = ~np.isin(run.traj["mode"], NO_NAV_MODES)
+    e_, n_ = _thin(np.where(nav, ne[:, 1], np.nan), np.where(nav, ne[:, 0], np.nan))
     a.plot(e_, n_, "-", color="#2e86ab", lw=1.2, label="INS/GPS")
+    for i, (w0, w1) in enumerate(run.pred_spans()):
+        m = (t >= w0) & (t <= w1)
+        a.plot(ne[m, 1], ne[m, 0], "-", color="#777777", lw=2.5, alpha=0.8,
+               label="INS/GPS, no GNSS applied (PRED)" if i == 0 else None)  # fmt: skip
     for i, (w0, w1) in enumerate(run.windows):
         m = (t >= w0) & (t <= w1)
-        a.plot(
-            ne[m, 1],
-            ne[m, 0],
-            "-",
-            color="#f18f01",
-            lw=3.0,
-            alpha=0.8,
-            label="INS/GPS in outage" if i == 0 else None,
-        )
+        a.plot(ne[m, 1], ne[m, 0], "-", color="#c2185b", lw=3.0, alpha=0.8,
+               label="INS/GPS in outage" if i == 0 else None)  # fmt: skip
     a.set_xlabel("east [m]")
     a.set_ylabel("north [m]")
     a.set_aspect("equal", adjustable="datalim")
@@ -383,27 +461,18 @@ def plot_velocity(run: RunData, path: Path) -> Path:
     ref = run.streams.get("reference")
     for i, name in enumerate(("north", "east")):
         a = ax[i, 0]
-        _shade(a, run.windows, label=i == 0)
+        _shade(a, run, label=i == 0)
         if ref is not None:
             rt, rv = _thin(ref["t"], ref["vel_n_mps"][:, i])
-            a.plot(rt, rv, "k--", lw=0.7, label="reference")
+            a.plot(_tx(run, rt), rv, "k--", lw=0.7, label="reference")
         if gps is not None:
-            a.plot(
-                gps["t"],
-                gps["vel_n_mps"][:, i],
-                "o",
-                ms=2.5,
-                mfc="none",
-                mec="#555555",
-                mew=0.6,
-                label="GPS",
-            )
+            _gps_points(a, run, gps["t"], _tx(run, gps["t"]), gps["vel_n_mps"][:, i], i == 0)
         tt, vv = _thin(t, run.traj["vel_n_mps"][:, i])
-        a.plot(tt, vv, "-", color="#2e86ab", lw=1.0, label="INS/GPS")
+        a.plot(_tx(run, tt), vv, "-", color="#2e86ab", lw=1.0, label="INS/GPS")
         a.set_ylabel(f"V {name} [m/s]")
         a.grid(alpha=0.3)
     ax[0, 0].legend(loc="best", fontsize=8)
-    ax[1, 0].set_xlabel("t [s]")
+    _time_axis(ax[1, 0], run)
     ax[0, 0].set_title(f"{run.name}: velocity (cf. paper Fig. 10)")
     return _save(fig, path)
 
@@ -423,30 +492,25 @@ def plot_velocity_outages(
         lo, hi = w0 - margin_s, w1 + margin_s
         for i, name in enumerate(("north", "east")):
             a = ax[i, j]
-            a.axvspan(w0, w1, color="#b4436c", alpha=0.12, lw=0)
+            _shade(a, run, label=i == 0 and j == 0)
             if ref is not None:
                 m = (ref["t"] >= lo) & (ref["t"] <= hi)
-                a.plot(ref["t"][m], ref["vel_n_mps"][m, i], "k--", lw=0.7, label="reference")
+                a.plot(_tx(run, ref["t"][m]), ref["vel_n_mps"][m, i], "k--", lw=0.7, label="reference")
             if gps is not None:
                 m = (gps["t"] >= lo) & (gps["t"] <= hi)
-                a.plot(
-                    gps["t"][m],
-                    gps["vel_n_mps"][m, i],
-                    "o",
-                    ms=3,
-                    mfc="none",
-                    mec="#555555",
-                    label="GPS",
-                )
+                _gps_points(a, run, gps["t"][m], _tx(run, gps["t"][m]), gps["vel_n_mps"][m, i],
+                            i == 0 and j == 0)  # fmt: skip
             m = (t >= lo) & (t <= hi)
-            a.plot(t[m], run.traj["vel_n_mps"][m, i], "-", color="#2e86ab", lw=1.0, label="INS/GPS")
+            a.plot(_tx(run, t[m]), run.traj["vel_n_mps"][m, i], "-", color="#2e86ab", lw=1.0,
+                   label="INS/GPS")  # fmt: skip
+            a.set_xlim(*_tx(run, [lo, hi]))
             a.grid(alpha=0.3)
             if j == 0:
                 a.set_ylabel(f"V {name} [m/s]")
             if i == 0:
-                a.set_title(f"outage [{w0:g}, {w1:g}] s")
+                a.set_title(f"outage [{w0 - run.t_axis0:g}, {w1 - run.t_axis0:g}] s")
             else:
-                a.set_xlabel("t [s]")
+                _time_axis(a, run)
     ax[0, 0].legend(loc="best", fontsize=7)
     return _save(fig, path)
 
@@ -460,26 +524,38 @@ def plot_specific_force(run: RunData, path: Path) -> Path | None:
     t, fx, fy = _thin(imu["t"], imu["acc_mps2"][:, 0], imu["acc_mps2"][:, 1])
     for i, (f, name) in enumerate(((fx, "x"), (fy, "y"))):
         a = ax[i, 0]
-        _shade(a, run.windows, label=i == 0)
-        a.plot(t, f, "-", color="#2e86ab", lw=0.5)
+        _shade(a, run, label=i == 0)
+        tg, fg = _gapped(t, f)
+        a.plot(_tx(run, tg), fg, "-", color="#2e86ab", lw=0.5)
         a.set_ylabel(f"f_{name} body [m/s²]")
         a.grid(alpha=0.3)
-    ax[1, 0].set_xlabel("t [s]")
+    ax[0, 0].legend(loc="upper right", fontsize=8)
+    _time_axis(ax[1, 0], run)
     ax[0, 0].set_title(f"{run.name}: specific forces, body frame (cf. paper Fig. 8)")
     return _save(fig, path)
 
 
 def _sigmas_at(
-    run: RunData, t: np.ndarray, lat: np.ndarray, h: np.ndarray
+    states: Mapping[str, np.ndarray] | None,
+    t: np.ndarray,
+    lat: np.ndarray,
+    h: np.ndarray,
+    yaw: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """The filter's 1-sigma of the position and velocity errors at times ``t`` [m, m/s, rad]."""
-    st = run.states
-    if st is None:
+    """The filter's 1-sigma of the position, velocity and attitude errors at times ``t``
+    [m, m/s, rad], from a states table (``states.csv`` or ``states_smoothed.csv``).
+
+    Roll and pitch: the tilt errors ``phiN, phiE`` (NED) turned into the body's heading
+    ``yaw`` (their correlation neglected)."""
+    st = states
+    if st is None or "t" not in st or len(st["t"]) == 0:
         return {}
     from fusionkit.nav.earth import radii
 
-    out = {}
+    out: dict[str, np.ndarray] = {}
     r_m, r_p = radii(lat)
+    # sigma held from the last filter epoch (step interpolation)
+    idx = np.clip(np.searchsorted(st["t"], t, side="right") - 1, 0, len(st["t"]) - 1)
     conv = {
         "n": ("sigma_dlat", r_m + h),
         "e": ("sigma_dlon", (r_p + h) * np.cos(lat)),
@@ -490,63 +566,95 @@ def _sigmas_at(
     }
     for key, (col, scale) in conv.items():
         if col in st:
-            # sigma held from the last filter epoch (step interpolation)
-            idx = np.clip(np.searchsorted(st["t"], t, side="right") - 1, 0, len(st["t"]) - 1)
             out[key] = st[col][idx] * scale
+    if yaw is not None and "sigma_phiN" in st and "sigma_phiE" in st:
+        sn, se = st["sigma_phiN"][idx], st["sigma_phiE"][idx]
+        c2, s2 = np.cos(yaw) ** 2, np.sin(yaw) ** 2
+        out["roll"] = np.sqrt(c2 * sn**2 + s2 * se**2)
+        out["pitch"] = np.sqrt(s2 * sn**2 + c2 * se**2)
     return out
 
 
-def plot_errors(run: RunData, path: Path) -> Path | None:
-    """Errors against the reference with the filter's 3-sigma envelopes."""
-    ref = run.reference()
-    if ref is None:
-        return None
+def _error_rows(
+    run: RunData, traj: Mapping[str, np.ndarray], ref: Mapping[str, np.ndarray]
+) -> tuple[np.ndarray, list[tuple[str, str, np.ndarray]]]:
+    """Errors of ``traj`` at the reference epochs, NaN where the run was not navigating
+    (INIT, COARSE: the alignment's fixed output is not an estimate)."""
     from fusionkit.eval.metrics import errors_at_reference
 
-    err = errors_at_reference(run.traj, ref)
+    err = errors_at_reference(traj, ref)
     t = err["t"]
+    tm = traj["t"]
+    i = np.clip(np.searchsorted(tm, t, side="right") - 1, 0, max(len(tm) - 1, 0))
+    off = np.isin(traj["mode"][i], NO_NAV_MODES) if len(tm) else np.ones(t.size, bool)
+    off |= t < tm[0] if len(tm) else True
+
+    def masked(x: np.ndarray) -> np.ndarray:
+        return np.where(off, np.nan, x)
+
     rows = [
-        ("north [m]", err["pos_ned_m"][:, 0], "n"),
-        ("east [m]", err["pos_ned_m"][:, 1], "e"),
-        ("height [m]", err["h_m"], "h"),
+        ("north [m]", "n", masked(err["pos_ned_m"][:, 0])),
+        ("east [m]", "e", masked(err["pos_ned_m"][:, 1])),
+        ("height [m]", "h", masked(err["h_m"])),
     ]
     if "vel_n_mps" in err:
         rows += [
-            ("V north [m/s]", err["vel_n_mps"][:, 0], "vn"),
-            ("V east [m/s]", err["vel_n_mps"][:, 1], "ve"),
+            ("V north [m/s]", "vn", masked(err["vel_n_mps"][:, 0])),
+            ("V east [m/s]", "ve", masked(err["vel_n_mps"][:, 1])),
         ]
     if "rpy_rad" in err:
-        rows.append(("yaw [deg]", np.degrees(err["rpy_rad"][:, 2]), "yaw"))
-    sig = _sigmas_at(run, t, ref["lat_rad"], ref["h_m"])
-    fig, ax = _figure(len(rows), 1, size=(10.0, 1.9 * len(rows) + 0.8), sharex=True)
-    for i, (label, e, key) in enumerate(rows):
-        a = ax[i, 0]
-        _shade(a, run.windows, label=i == 0)
-        tt, ee = _thin(t, e)
-        a.plot(tt, ee, "-", color="#2e86ab", lw=0.8, label="error")
-        if key in sig:
-            s = 3.0 * sig[key] * (180.0 / math.pi if key == "yaw" else 1.0)
-            tt, ss = _thin(t, s)
-            a.plot(tt, ss, "-", color="#888888", lw=0.7, label="±3σ (filter)")
-            a.plot(tt, -ss, "-", color="#888888", lw=0.7)
-        a.set_ylabel(label)
-        a.grid(alpha=0.3)
-    ax[0, 0].legend(loc="best", fontsize=8)
-    ax[-1, 0].set_xlabel("t [s]")
+        for k, (label, key) in enumerate((("roll [deg]", "roll"), ("pitch [deg]", "pitch"),
+                                          ("yaw [deg]", "yaw"))):  # fmt: skip
+            rows.append((label, key, masked(np.degrees(err["rpy_rad"][:, k]))))
+    return t, rows
+
+
+def plot_errors(run: RunData, path: Path) -> Path | None:
+    """Errors against the reference with the filter's 3-sigma envelopes; the smoothed
+    estimate's too when the run has ``trajectory_smoothed.csv``."""
+    ref = run.reference()
+    if ref is None:
+        return None
+    yaw = ref["rpy_rad"][:, 2] if "rpy_rad" in ref else None
+    series = [("forward", "#2e86ab", "#7fb3cc", run.traj, run.states)]
+    if run.smoothed is not None:
+        series.append(("smoothed", "#2a9d3f", "#8fcf9c", run.smoothed, run.states_smoothed))
+    t, rows = _error_rows(run, run.traj, ref)
+    fig, ax = _figure(len(rows), 1, size=(10.0, 1.7 * len(rows) + 0.9), sharex=True)
+    for name, color, scolor, traj, states in series:
+        ts, srows = _error_rows(run, traj, ref)
+        sig = _sigmas_at(states, ts, ref["lat_rad"], ref["h_m"], yaw)
+        nav = ~np.isnan(srows[0][2])
+        for i, (label, key, e) in enumerate(srows):
+            a = ax[i, 0]
+            if name == "forward":
+                _shade(a, run, label=i == 0)
+            tt, ee = _gapped(*_thin(ts, e))
+            a.plot(_tx(run, tt), ee, "-", color=color, lw=0.8, label=f"error ({name})")
+            if key in sig:
+                s = 3.0 * sig[key] * (180.0 / math.pi if key in ("roll", "pitch", "yaw") else 1.0)
+                tt, ss = _gapped(*_thin(ts, np.where(nav, s, np.nan)))
+                a.plot(_tx(run, tt), ss, "--", color=scolor, lw=0.8, label=f"±3σ ({name})")
+                a.plot(_tx(run, tt), -ss, "--", color=scolor, lw=0.8)
+            a.set_ylabel(label)
+            a.grid(alpha=0.3)
+    ax[0, 0].legend(loc="upper left", fontsize=7, ncol=3)
+    _time_axis(ax[-1, 0], run)
     src = "reference" if "reference" in run.streams else "withheld GNSS epochs"
-    ax[0, 0].set_title(f"{run.name}: errors against the {src} (computed - true)")
+    ax[0, 0].set_title(f"{run.name}: errors against the {src} (computed - true), from navigation on")
     return _save(fig, path)
 
 
 def plot_regimes(run: RunData, path: Path) -> Path:
     """The regime timeline, with innovation-gate rejections marked."""
-    fig, ax = _figure(size=(10.0, 2.6))
+    fig, ax = _figure(size=(10.0, 2.8))
     a = ax[0, 0]
     t = run.traj["t"]
     mode = run.traj["mode"]
     names = [m for m in MODE_COLORS if np.any(mode == m)] + sorted(
         set(mode.tolist()) - set(MODE_COLORS)
     )
+    tx = _tx(run, t)
     if t.size:
         change = np.flatnonzero(mode[1:] != mode[:-1]) + 1
         starts = np.concatenate([[0], change])
@@ -554,39 +662,56 @@ def plot_regimes(run: RunData, path: Path) -> Path:
         for s, e in zip(starts, ends):
             m = str(mode[s])
             a.broken_barh(
-                [(t[s], max(t[e] - t[s], 1e-9))], (0.0, 1.0), color=MODE_COLORS.get(m, "#333333")
+                [(tx[s], max(tx[e] - tx[s], 1e-9))], (0.0, 1.0), color=MODE_COLORS.get(m, "#333333")
             )
     for m in names:
         a.plot([], [], "s", color=MODE_COLORS.get(m, "#333333"), label=m)
     rej = [e["t"] for e in run.events if e.get("event") == "rejected"]
     if rej:
-        a.plot(rej, np.full(len(rej), 1.1), "v", color="#d1495b", ms=5, label="gate rejection")
-    _shade(a, run.windows, label=False)
-    a.set_ylim(0.0, 1.25)
+        a.plot(_tx(run, rej), np.full(len(rej), 1.1), "v", color="#d1495b", ms=5, label="gate rejection")
+    for i, (w0, w1) in enumerate(run.windows):
+        a.plot(_tx(run, [w0, w1]), [-0.12, -0.12], "-", color="#c2185b", lw=4,
+               label="GNSS withheld (outage)" if i == 0 else None)  # fmt: skip
+    a.set_ylim(-0.25, 1.3)
     a.set_yticks([])
-    a.set_xlabel("t [s]")
-    a.legend(loc="upper left", ncol=len(names) + 1, fontsize=8)
+    _time_axis(a, run)
+    a.legend(loc="upper left", ncol=len(names) + 2, fontsize=8)
     a.set_title(f"{run.name}: regimes")
     return _save(fig, path)
 
 
 def plot_gains(run: RunData, path: Path) -> Path | None:
-    """Damping gains over time (gains.csv: t, k1_per_s, k2_per_m)."""
+    """Damping gains over time (gains.csv: t, k1_per_s, k2_per_m, control): solid where the
+    control was applied, a thin dotted line where the gains were computed but not applied."""
     g = run.gains
     if g is None or "t" not in g:
         return None
     cols = [c for c in ("k1_per_s", "k2_per_m") if c in g]
     if not cols:
         return None
-    fig, ax = _figure(len(cols), 1, size=(10.0, 2.2 * len(cols) + 0.6), sharex=True)
+    applied = g["control"] > 0 if "control" in g else np.ones(len(g["t"]), bool)
+    fig, ax = _figure(len(cols), 1, size=(10.0, 2.2 * len(cols) + 0.8), sharex=True)
     for i, c in enumerate(cols):
         a = ax[i, 0]
-        _shade(a, run.windows, label=i == 0)
-        a.step(g["t"], g[c], where="post", color="#2e86ab", lw=1.0)
+        _shade(a, run, label=i == 0)
+        tx = _tx(run, g["t"])
+        on = np.where(applied, g[c], np.nan)
+        off = np.where(applied, np.nan, g[c])
+        if applied.any():
+            a.step(tx, on, where="post", color="#2e86ab", lw=1.2, label="applied")
+        if (~applied).any():
+            a.step(tx, off, where="post", color="#999999", lw=0.8, ls=":", label="computed, not applied")
         a.set_ylabel({"k1_per_s": "k1 [1/s]", "k2_per_m": "k2 [1/m]"}[c])
         a.grid(alpha=0.3)
-    ax[-1, 0].set_xlabel("t [s]")
-    ax[0, 0].set_title(f"{run.name}: damping gains")
+    ax[0, 0].legend(loc="upper right", fontsize=8)
+    _time_axis(ax[-1, 0], run)
+    state = (
+        "applied at every epoch"
+        if applied.all()
+        else "never applied in this run" if not applied.any()
+        else f"applied at {int(applied.sum())} of {applied.size} epochs"
+    )
+    ax[0, 0].set_title(f"{run.name}: damping gains ({state})")
     return _save(fig, path)
 
 
@@ -595,35 +720,74 @@ def _gate_probability(run: RunData) -> float:
     return float(p) if isinstance(p, (int, float)) else 0.9999
 
 
+def _rejections(run: RunData, prob: float) -> list[dict[str, Any]]:
+    """The rejected measurements with their dimension: report.json's ``rejections`` (which carry
+    the gate threshold, hence the dimension), else events.csv's (dimension unknown: 0)."""
+    from scipy.stats import chi2
+
+    rows = run.report.get("rejections")
+    if not isinstance(rows, list) or not rows:
+        rows = [e for e in run.events if e.get("event") == "rejected"]
+    out = []
+    for r in rows:
+        if not isinstance(r.get("shock"), (int, float)) or not isinstance(r.get("t"), (int, float)):
+            continue
+        dim = 0
+        thr = r.get("threshold")
+        if isinstance(thr, (int, float)):
+            gates = [float(chi2.ppf(prob, d)) for d in range(1, 16)]
+            k = int(np.argmin([abs(g - thr) for g in gates]))
+            dim = k + 1 if abs(gates[k] - thr) <= 1e-6 * max(thr, 1.0) else 0
+        out.append({**r, "dim": dim})
+    return out
+
+
+#: Colour and line style of each innovation dimension's gate (and its rejections).
+DIM_STYLES = {1: ("#1b9e77", "-"), 2: ("#d95f02", "--"), 3: ("#7570b3", "-."), 6: ("#e7298a", ":")}
+
+
 def plot_nis(run: RunData, path: Path) -> Path | None:
-    """The rejected measurements' Shock (eq. 12, from events.csv) against the gate thresholds."""
+    """The rejected measurements' Shock (eq. 12) against the gate of their own dimension,
+    each dimension in its own colour; the accepted innovations' mean NIS per source as text."""
     from scipy.stats import chi2
 
     prob = _gate_probability(run)
-    fig, ax = _figure(size=(10.0, 3.8))
-    a = ax[0, 0]
-    _shade(a, run.windows)
-    rej = [
-        e
-        for e in run.events
-        if e.get("event") == "rejected" and isinstance(e.get("shock"), (int, float))
-    ]
+    rej = _rejections(run, prob)
     if not rej:
         return None
-    a.semilogy(
-        [e["t"] for e in rej],
-        [max(e["shock"], 1e-6) for e in rej],
-        "v",
-        color="#d1495b",
-        ms=5,
-        label="rejected",
+    fig, ax = _figure(size=(10.0, 4.0))
+    a = ax[0, 0]
+    _shade(a, run)
+    dims = sorted({r["dim"] for r in rej})
+    extra = iter(("#66a61e", "#e6ab02", "#a6761d", "#666666"))
+    for d in dims:
+        color, ls = DIM_STYLES.get(d) or (next(extra, "#333333"), "-")
+        mine = [r for r in rej if r["dim"] == d]
+        sources = ", ".join(sorted({str(r.get("source", "?")) for r in mine}))
+        a.semilogy(
+            _tx(run, [r["t"] for r in mine]),
+            [max(float(r["shock"]), 1e-6) for r in mine],
+            "v",
+            color=color,
+            ms=6,
+            label=f"rejected, dim {d or '?'} ({sources})",
+        )
+        if d:
+            gate = float(chi2.ppf(prob, d))
+            a.axhline(gate, color=color, lw=1.1, ls=ls, label=f"gate, dim {d}: {gate:.1f}")
+    nis = run.report.get("nis") or {}
+    text = "; ".join(
+        f"{k}: mean {v['mean']:.2f} (n={v['n']})"
+        for k, v in nis.items()
+        if isinstance(v, Mapping) and isinstance(v.get("mean"), (int, float))
     )
-    for d in (3, 6):
-        a.axhline(chi2.ppf(prob, d), color="#d1495b", lw=0.8, ls=":", label=f"gate, dim {d}")
-    a.set_xlabel("t [s]")
+    if text:
+        a.text(0.01, 0.98, "mean NIS per dimension (about 1 when consistent): " + text,
+               transform=a.transAxes, fontsize=7, va="top")  # fmt: skip
+    _time_axis(a, run)
     a.set_ylabel("Shock (eq. 12)")
     a.grid(alpha=0.3, which="both")
-    a.legend(loc="best", fontsize=8)
+    a.legend(loc="upper right", fontsize=7)
     a.set_title(f"{run.name}: innovation gate (P = {prob})")
     return _save(fig, path)
 
@@ -671,16 +835,22 @@ def _metrics_table(report: Mapping[str, Any]) -> list[str]:
 
 
 CAPTIONS = {
-    "trajectory": "Trajectory: INS/GPS output (line), GPS fixes (circles), withheld fixes (red) "
-    "and the outage stretches (orange); cf. paper Figs 9 and 12.",
-    "velocity": "North and east velocity, INS/GPS against GPS, outages shaded; cf. Fig. 10.",
+    "trajectory": "Trajectory: INS/GPS output from navigation on (blue line), GNSS fixes (grey "
+    "circles), withheld fixes (magenta crosses), the configured outages (magenta) and other "
+    "stretches without a GNSS update (grey, PRED); cf. paper Figs 9 and 12.",
+    "velocity": "North and east velocity, INS/GPS against GNSS; configured outages filled, other "
+    "PRED stretches hatched; cf. Fig. 10.",
     "velocity_outages": "Velocity around each outage; cf. Fig. 11.",
     "specific_force": "Body specific forces along x and y; cf. Fig. 8.",
-    "errors": "Errors (computed - true) with the filter's 3-sigma envelopes from states.csv.",
-    "regimes": "Regime timeline (INIT, COARSE, FINE, NAV, PRED) and innovation-gate rejections.",
-    "gains": "Damping gains k1, k2 over time (gains.csv).",
-    "nis": "Innovation test statistic (eq. 12, with the inverse) of the rejected measurements "
-    "against the chi-square gate.",
+    "errors": "Errors (computed - true) of position, velocity, roll, pitch and yaw from the end of "
+    "the coarse alignment on, with the filter's 3-sigma envelopes (states.csv; roll and pitch from "
+    "the tilt sigmas turned into the heading); the smoothed estimate's when the run has one.",
+    "regimes": "Regime timeline (INIT, COARSE, FINE, NAV, PRED), innovation-gate rejections and "
+    "the configured outages.",
+    "gains": "Damping gains k1, k2 (gains.csv): solid where the control was applied, dotted where "
+    "computed but not applied (the control column).",
+    "nis": "Innovation test statistic (eq. 12) of the rejected measurements against the chi-square "
+    "gate of their own dimension, and the mean NIS per source.",
 }
 
 
@@ -756,12 +926,18 @@ def cmd_report(run_dir: Path) -> int:
     if run.notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in run.notes] + [""]
     (out / "index.md").write_text("\n".join(lines), encoding="utf-8")
-    print(f"fusionkit report: {len(made)} figures and {out / 'index.md'}", file=sys.stderr)
+    from fusionkit.study.html_report import render_run_page
+
+    page = run_dir / "report.html"
+    page.write_text(render_run_page(run, out, made, CAPTIONS), encoding="utf-8")
+    print(
+        f"fusionkit report: {len(made)} figures, {out / 'index.md'} and {page}", file=sys.stderr
+    )
     return 0
 
 
 def plot_compare(a: RunData, b: RunData, out: Path) -> list[str]:
-    """Overlay two runs: trajectory, velocity, horizontal error, gains."""
+    """Overlay two runs: trajectory, velocity, horizontal error, gains (on ``a``'s time axis)."""
     made = []
     colors = ("#2e86ab", "#f18f01")
     o = a.origin()
@@ -769,50 +945,49 @@ def plot_compare(a: RunData, b: RunData, out: Path) -> list[str]:
     g = a.streams.get("gps") or b.streams.get("gps")
     if g is not None:
         gn = a.ne(g, o)
-        ax[0, 0].plot(gn[:, 1], gn[:, 0], "o", ms=3, mfc="none", mec="#888888", label="GPS")
+        _gps_points(ax[0, 0], a, g["t"], gn[:, 1], gn[:, 0], True)
     for run, c in zip((a, b), colors):
         ne = run.ne(run.traj, o)
-        e_, n_ = _thin(ne[:, 1], ne[:, 0])
+        nav = ~np.isin(run.traj["mode"], NO_NAV_MODES)
+        e_, n_ = _thin(np.where(nav, ne[:, 1], np.nan), np.where(nav, ne[:, 0], np.nan))
         ax[0, 0].plot(e_, n_, "-", color=c, lw=1.1, label=run.name)
     ax[0, 0].set_aspect("equal", adjustable="datalim")
     ax[0, 0].set_xlabel("east [m]")
     ax[0, 0].set_ylabel("north [m]")
     ax[0, 0].grid(alpha=0.3)
     ax[0, 0].legend(fontsize=8)
+    ax[0, 0].set_title(f"trajectory: {a.name} vs {b.name}")
     _save(fig, out / "trajectory.png")
     made.append("trajectory")
 
     fig, ax = _figure(2, 1, size=(10.0, 6.0), sharex=True)
     for i, name in enumerate(("north", "east")):
-        _shade(ax[i, 0], a.windows, label=i == 0)
+        _shade(ax[i, 0], a, label=i == 0)
         if g is not None:
-            ax[i, 0].plot(
-                g["t"], g["vel_n_mps"][:, i], "o", ms=2, mfc="none", mec="#888888", label="GPS"
-            )
+            _gps_points(ax[i, 0], a, g["t"], _tx(a, g["t"]), g["vel_n_mps"][:, i], i == 0)
         for run, c in zip((a, b), colors):
             tt, vv = _thin(run.traj["t"], run.traj["vel_n_mps"][:, i])
-            ax[i, 0].plot(tt, vv, "-", color=c, lw=0.9, label=run.name)
+            ax[i, 0].plot(_tx(a, tt), vv, "-", color=c, lw=0.9, label=run.name)
         ax[i, 0].set_ylabel(f"V {name} [m/s]")
         ax[i, 0].grid(alpha=0.3)
     ax[0, 0].legend(fontsize=8)
-    ax[1, 0].set_xlabel("t [s]")
+    _time_axis(ax[1, 0], a)
     _save(fig, out / "velocity.png")
     made.append("velocity")
-
-    from fusionkit.eval.metrics import errors_at_reference
 
     refs = [(run, run.reference()) for run in (a, b)]
     if any(r is not None for _, r in refs):
         fig, ax = _figure(size=(10.0, 4.0))
-        _shade(ax[0, 0], a.windows)
+        _shade(ax[0, 0], a)
         for (run, ref), c in zip(refs, colors):
             if ref is None:
                 continue
-            err = errors_at_reference(run.traj, ref)
-            tt, hh = _thin(err["t"], err["horiz_m"])
-            ax[0, 0].plot(tt, hh, "-", color=c, lw=0.9, label=run.name)
+            t, rows = _error_rows(run, run.traj, ref)
+            hh = np.hypot(rows[0][2], rows[1][2])
+            tt, hh = _gapped(*_thin(t, hh))
+            ax[0, 0].plot(_tx(a, tt), hh, "-", color=c, lw=0.9, label=run.name)
         ax[0, 0].set_ylabel("horizontal error [m]")
-        ax[0, 0].set_xlabel("t [s]")
+        _time_axis(ax[0, 0], a)
         ax[0, 0].grid(alpha=0.3)
         ax[0, 0].legend(fontsize=8)
         _save(fig, out / "horizontal_error.png")
@@ -820,21 +995,20 @@ def plot_compare(a: RunData, b: RunData, out: Path) -> list[str]:
     if a.gains is not None or b.gains is not None:
         fig, ax = _figure(2, 1, size=(10.0, 4.6), sharex=True)
         for run, c in zip((a, b), colors):
-            if run.gains is None:
+            gr = run.gains
+            if gr is None:
                 continue
+            applied = gr["control"] > 0 if "control" in gr else np.ones(len(gr["t"]), bool)
             for i, col in enumerate(("k1_per_s", "k2_per_m")):
-                if col in run.gains:
-                    ax[i, 0].step(
-                        run.gains["t"],
-                        run.gains[col],
-                        where="post",
-                        color=c,
-                        lw=1.0,
-                        label=run.name,
-                    )
+                if col in gr:
+                    ax[i, 0].step(_tx(a, gr["t"]), np.where(applied, gr[col], np.nan), where="post",
+                                  color=c, lw=1.1, label=f"{run.name}, applied")  # fmt: skip
+                    if (~applied).any():
+                        ax[i, 0].step(_tx(a, gr["t"]), np.where(applied, np.nan, gr[col]), where="post",
+                                      color=c, lw=0.8, ls=":", label=f"{run.name}, not applied")  # fmt: skip
         ax[0, 0].set_ylabel("k1 [1/s]")
         ax[1, 0].set_ylabel("k2 [1/m]")
-        ax[1, 0].set_xlabel("t [s]")
+        _time_axis(ax[1, 0], a)
         ax[0, 0].legend(fontsize=8)
         _save(fig, out / "gains.png")
         made.append("gains")
@@ -896,7 +1070,13 @@ def cmd_compare(a: Path, b: Path, out: Path | None = None) -> int:
     if notes:
         lines += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     (out / "index.md").write_text("\n".join(lines), encoding="utf-8")
-    print(f"fusionkit compare: {len(made)} figures and {out / 'index.md'}", file=sys.stderr)
+    from fusionkit.study.html_report import render_compare_page
+
+    page = out / "compare.html"
+    page.write_text(render_compare_page(ra, rb, out, made), encoding="utf-8")
+    print(
+        f"fusionkit compare: {len(made)} figures, {out / 'index.md'} and {page}", file=sys.stderr
+    )
     return 0
 
 
