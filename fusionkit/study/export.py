@@ -206,17 +206,13 @@ def _fixes(data: ExportData) -> Iterator[tuple[float, float, float, float, str]]
         yield float(f["t"][i]), float(f["lat_deg"][i]), float(f["lon_deg"][i]), h, str(f["status"][i])
 
 
-def _h(h: float) -> float | None:
-    return round(h, 3) if np.isfinite(h) else None
-
-
 def to_geojson(data: ExportData) -> str:
     """A GeoJSON FeatureCollection (RFC 7946): LineStrings per segment and Points per fix, with
     simplestyle properties (``stroke``, ``marker-color``) that geojson.io and others draw."""
     feats: list[dict[str, Any]] = []
     for s in data.segments:
-        coords = [
-            [round(float(lo), 8), round(float(la), 8)] + ([_h(float(h))] if np.isfinite(h) else [])
+        coords: list[list[float]] = [
+            [round(float(lo), 8), round(float(la), 8)] + ([round(float(h), 3)] if np.isfinite(h) else [])
             for la, lo, h in zip(s.lat_deg, s.lon_deg, s.h_m)
         ]
         if len(coords) < 2:
@@ -231,7 +227,7 @@ def to_geojson(data: ExportData) -> str:
             },
         })  # fmt: skip
     for t, la, lo, h, st in _fixes(data):
-        pos = [round(lo, 8), round(la, 8)] + ([_h(h)] if np.isfinite(h) else [])
+        pos = [round(lo, 8), round(la, 8)] + ([round(h, 3)] if np.isfinite(h) else [])
         feats.append({
             "type": "Feature",
             "geometry": {"type": "Point", "coordinates": pos},
