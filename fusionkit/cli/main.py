@@ -121,11 +121,13 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from fusionkit.cli.progress import RunProgress
     from fusionkit.engine.run import run_config
 
     report = run_config(
-        Path(args.config), args.overrides, Path(args.out), disable=_disabled(args), argv=list(sys.argv)
-    )
+        Path(args.config), args.overrides, Path(args.out), disable=_disabled(args), argv=list(sys.argv),
+        progress=RunProgress(),
+    )  # fmt: skip
     from fusionkit.engine.run import summary_lines
 
     for line in summary_lines(report):

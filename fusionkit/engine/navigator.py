@@ -13,7 +13,7 @@ plugins are reached only through :mod:`fusionkit.plugin`.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -84,6 +84,8 @@ class Navigator:
         # the standstill detector: the first source that defines standstill sets the thresholds
         still = [th for th in (s.standstill_thresholds() for s in asm.aiding.values()) if th is not None]
         self.still_gyro, self.still_acc = (float(still[0][0]), float(still[0][1])) if still else (0.01, 0.05)
+        #: called with the last time of each IMU block processed (a progress display); None: not
+        self.progress: Callable[[float], None] | None = None
 
     # -- binding the sources --
     def _bind_sources(self) -> tuple[StreamData | None, StreamData | None]:
@@ -184,6 +186,8 @@ class Navigator:
         for block in _chain([aligned.rest], (self._compensate(b) for b in blocks)):
             if len(block):
                 self._process_block(block)
+                if self.progress is not None:
+                    self.progress(float(block.t[-1]))
         self.out.close()
         return rec.report(self.asm.aiding, self.align_info, self.ekf.P)
 

@@ -6,6 +6,7 @@ config -> :func:`~fusionkit.engine.assembly.assemble` -> :func:`~fusionkit.engin
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -59,8 +60,14 @@ def _reference_dict(
     return None
 
 
-def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None) -> dict[str, Any]:
-    """Run a validated config; write the run directory when ``out_dir`` is given."""
+def run_loaded(
+    loaded: Any, out_dir: Path | None, argv: list[str] | None = None, progress: Any = None
+) -> dict[str, Any]:
+    """Run a validated config; write the run directory when ``out_dir`` is given.
+
+    ``progress``: an object with ``update(t, t_start, t_end)`` (called per IMU block with its
+    last time and the aiding streams' span) and ``close()``, e.g.
+    :class:`fusionkit.cli.progress.RunProgress`."""
     t0 = time.perf_counter()
     cfg = loaded.model
     if cfg.inputs.simulate is not None and not cfg.sensors.model_fields_set:
@@ -79,10 +86,18 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     scored = inputs.streams.get("reference") is not None or bool(windows)
     out = TrajectoryWriter(out_dir, cfg, metrics_rate_hz=10.0 if scored else None, windows=windows)
     rec = RunRecorder(out_dir, cfg, asm.error_model.state_names)
+    navigator = Navigator(asm, inputs, windows, out, rec)
+    if progress is not None:
+        spans = [(float(s.t[0]), float(s.t[-1])) for s in inputs.streams.values() if len(s)]
+        t_start = min((a for a, _ in spans), default=math.nan)
+        t_end = max((b for _, b in spans), default=math.nan)
+        navigator.progress = lambda t: progress.update(t, t_start, t_end)
     try:
-        report = Navigator(asm, inputs, windows, out, rec).run()
+        report = navigator.run()
     finally:
         out.close()
+        if progress is not None:
+            progress.close()
     report["outages"] = [list(w) for w in windows]
     for stream, c in inputs.counts.items():
         report["counts"][f"{stream}_reader"] = c
@@ -111,12 +126,13 @@ def run_config(
     out_dir: Path | None = None,
     disable: Iterable[str] = (),
     argv: list[str] | None = None,
+    progress: Any = None,
 ) -> dict[str, Any]:
     """Load, validate and run a config file (the ``fusionkit run`` command)."""
     from fusionkit.config.loader import load_config
 
     loaded = load_config(path, overrides, disable)
-    return run_loaded(loaded, out_dir, argv)
+    return run_loaded(loaded, out_dir, argv, progress)
 
 
 def run_data(
@@ -134,7 +150,8 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     lines = [
         f"IMU samples {c['imu_samples']}, GPS epochs {c['gps_epochs']} (used {c['gps_used']}, "
         f"rejected {c['gps_rejected']}, withheld {c['gps_withheld']}); "
-        f"{report['runtime_s']:.2f} s, {report['imu_samples_per_s']:.0f} IMU samples/s",
+        f"{report['runtime_s']:.2f} s end to end (reading, alignment, filter, writing; the first run "
+        f"after installing also compiles, ~30 s), {report['imu_samples_per_s']:.0f} IMU samples/s over it",
     ]
     metrics = report.get("metrics") or {}
 

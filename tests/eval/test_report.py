@@ -499,3 +499,14 @@ def test_smoothed_errors_overlay_the_forward_ones(tmp_path, monkeypatch):
     assert plot_errors(load_run(run_dir, imu=False), tmp_path / "errors.png") is not None
     labels = {ln.get_label() for ln in figs["errors"].axes[0].get_lines()}
     assert {"error (forward)", "±3σ (forward)", "error (smoothed)", "±3σ (smoothed)"} <= labels
+
+
+def test_exported_fix_statuses_match_the_navigators_counts(real_run):
+    from fusionkit.study.export import collect
+
+    counts = json.loads((real_run / "report.json").read_text())["counts"]
+    st = list(collect(real_run).fixes["status"])
+    assert len(st) == counts["gps_epochs"]
+    assert st.count("used") == counts["gps_used"]
+    assert st.count("withheld") == counts["gps_withheld"]
+    assert st.count("rejected") == counts["gps_rejected"]
