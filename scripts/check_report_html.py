@@ -98,7 +98,8 @@ def check(page: Path, min_plots: int, screenshot: Path | None) -> list[str]:
         if re.search(r"""(src|href)=["']https?://""", dom.stdout):
             errors.append("the page refers to a network resource")
         shot = screenshot or Path(profile) / "shot.png"
-        sh = _run(browser, [f"--screenshot={shot}", "--window-size=1280,2400", "--hide-scrollbars", url], profile)
+        args = [f"--screenshot={shot}", "--window-size=1280,2400", "--hide-scrollbars", url]
+        sh = _run(browser, args, profile)
         if sh.returncode != 0 or not shot.exists():
             errors.append(f"no screenshot (chromium exited {sh.returncode})")
         else:
