@@ -785,3 +785,8 @@ class Alignment(ABC):
         declination_rad: float,
     ) -> AlignmentResult:
         """Levelling, gyro drift calibration and azimuth from the stationary window ``imu``."""
+
+    def streams_needed(self) -> tuple[str, ...]:
+        """The input streams this alignment, with its params, cannot do without (``fusionkit
+        validate`` reports a config that does not give them). Default: none."""
+        return ()

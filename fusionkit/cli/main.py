@@ -84,28 +84,29 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from fusionkit.config.loader import load_config
+    from fusionkit.cli.validate import check_file
 
     status = 0
+    disable = _disabled(args)
     for path in args.config:
-        try:
-            load_config(path, args.overrides, _disabled(args))
-        except InputError as exc:
-            print(str(exc), file=sys.stderr)
+        checked = check_file(path, args.overrides, disable)
+        what = checked.kind + (f", {checked.detail}" if checked.detail else "")
+        if checked.problems:
+            for line in checked.problems:
+                print(line, file=sys.stderr)
             status = 2
             continue
-        print(f"{path}: ok" if len(args.config) > 1 else "ok")
+        print(f"{path}: ok ({what})" if len(args.config) > 1 else f"ok ({what})")
     return status
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from fusionkit.config.loader import config_model
+    from fusionkit.config.schema import config_schema
     from fusionkit.manager import get_registry
     from fusionkit.plugin import SLOTS
 
     registry = get_registry(disable=_disabled(args))
-    model = config_model(registry)
-    schema = model.model_json_schema()
+    schema = config_schema(registry)
     if args.slot:
         if args.slot not in SLOTS:
             raise InputError(f"schema {args.slot}: unknown slot, expected one of {', '.join(SLOTS)}")
@@ -182,7 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, sets=False)
     p.set_defaults(func=cmd_plugins)
 
-    p = sub.add_parser("validate", help="check configs: prints ok or the errors")
+    p = sub.add_parser(
+        "validate", help="check run configs, scenarios, ablations: ok (KIND), or every problem"
+    )
     p.add_argument("config", nargs="+")
     _common(p)
     p.set_defaults(func=cmd_validate)

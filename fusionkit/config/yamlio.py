@@ -358,10 +358,48 @@ def _found(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _set_below(doc: Document, loc: Loc) -> str | None:
+    """The last ``--set`` argument that gave a value at or below ``loc`` (a model-level check of a
+    mapping is about the values in it: point at the ``--set`` the user typed, not the base file)."""
+    found = None
+    for key, where in doc.locs.items():
+        if where.startswith("--set ") and key[: len(loc)] == loc:
+            found = where
+    return found
+
+
+def _scalarish(value: Any) -> bool:
+    if isinstance(value, (int, float, str, bool)) or value is None:
+        return True
+    return isinstance(value, list) and len(value) <= 6 and all(isinstance(v, (int, float)) for v in value)
+
+
+def _merged(errors: list[Any], data: Any) -> list[Any]:
+    """Type errors of one value against each member of a union (``float | list[float]``: "a valid
+    number", "a valid list") become one error: one problem, one line."""
+    out: list[Any] = []
+    at: dict[Loc, int] = {}
+    for err in errors:
+        loc = _data_loc(tuple(err["loc"]), data)
+        typed = err["type"].endswith(("_type", "_parsing"))
+        if typed and loc in at:
+            first = out[at[loc]]
+            extra = err["msg"].split(",")[0]
+            if extra.startswith("Input should be "):
+                extra = extra[len("Input should be ") :]
+            first["msg"] = first["msg"].split(",")[0] + f" or {extra}"
+            continue
+        err = dict(err)
+        if typed:
+            at[loc] = len(out)
+        out.append(err)
+    return out
+
+
 def validation_messages(exc: ValidationError, doc: Document) -> list[str]:
     """One line per problem: ``FILE:LINE: dotted.path: what was expected, what was found``."""
     lines = []
-    for err in exc.errors(include_url=False):
+    for err in _merged(exc.errors(include_url=False), doc.data):
         loc = _data_loc(tuple(err["loc"]), doc.data)
         kind = err["type"]
         ctx = err.get("ctx") or {}
@@ -386,9 +424,12 @@ def validation_messages(exc: ValidationError, doc: Document) -> list[str]:
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, ") :]
         found = ""
-        if "input" in err and kind not in ("value_error", "assertion_error"):
+        if "input" in err and (kind not in ("value_error", "assertion_error") or _scalarish(err["input"])):
             found = f", found {_found(err['input'])}"
-        lines.append(f"{doc.where(loc)}: {format_path(loc)}: {msg[:1].lower() + msg[1:]}{found}")
+        place = doc.where(loc)
+        if kind in ("value_error", "assertion_error") and isinstance(err.get("input"), dict):
+            place = _set_below(doc, loc) or place
+        lines.append(f"{place}: {format_path(loc)}: {msg[:1].lower() + msg[1:]}{found}")
     return lines
 
 

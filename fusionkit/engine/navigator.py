@@ -30,7 +30,7 @@ from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter
 from fusionkit.engine.regimes import COARSE, FINE, MODES, NAV, PRED, T_TOL
 from fusionkit.engine.schedule import EpochScheduler, median_interval
 from fusionkit.errors import InputError
-from fusionkit.io.timescale import check_overlap
+from fusionkit.io.timescale import check_coverage, check_overlap
 from fusionkit.nav.errormodel import apply_control
 from fusionkit.plugin import NAV_STATE_NAMES, AidingSource, EpochContext, StreamData
 
@@ -145,12 +145,13 @@ class Navigator:
         # one time scale across streams: an aiding stream that misses the IMU's span is a config or
         # file error (GPS time vs UTC vs a receiver counter), not something to navigate through
         spans = {"imu": (float(first.t[0]), math.inf)}
+        imu_dt = 1.5 * float(np.median(np.diff(first.t))) if len(first) > 1 else 0.0
         names = {"imu": first.source or "inputs.imu"}
         for name, data in streams.items():
             if len(data):
                 spans[name] = (float(data.t[0]), float(data.t[-1]))
                 names[name] = data.source or f"inputs.{name}"
-        check_overlap(spans, names)
+        check_overlap(spans, names)  # what is known before the stream ends: nothing ends before it
         aligned = self.init.align(
             first, blocks, self._compensate, gps, mag, math.radians(declination_deg(cfg))
         )
@@ -185,6 +186,12 @@ class Navigator:
             if len(block):
                 self._process_block(block)
         self.out.close()
+        # the IMU's real span is known now (it is streamed): no or little overlap is an error,
+        # a partial one a counted warning (the aiding epochs outside the IMU's span are not used)
+        spans["imu"] = (spans["imu"][0], self.t_prev_sample)
+        outside = check_coverage(spans, names, tolerance_s=imu_dt)
+        if outside:
+            rec.counts["outside_imu_span_s"] = outside
         return rec.report(self.asm.aiding, self.align_info, self.ekf.P)
 
     def _compensate(self, block: StreamData) -> StreamData:

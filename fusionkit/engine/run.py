@@ -136,6 +136,8 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
         f"rejected {c['gps_rejected']}, withheld {c['gps_withheld']}); "
         f"{report['runtime_s']:.2f} s, {report['imu_samples_per_s']:.0f} IMU samples/s",
     ]
+    for stream, seconds in (c.get("outside_imu_span_s") or {}).items():
+        lines.append(f"warning: inputs.{stream}: {seconds:g} s outside the IMU's time span, not used")
     metrics = report.get("metrics") or {}
 
     def f(value: Any, digits: int) -> str:

@@ -45,6 +45,8 @@ __all__ = [
     "utc_to_gpst",
     "gpst_to_utc",
     "check_overlap",
+    "MIN_OVERLAP_FRACTION",
+    "check_coverage",
 ]
 
 #: Seconds per day and per GPS week.
@@ -302,3 +304,64 @@ def check_overlap(
             f"overlap {names.get(reference, reference)} {r0:.3f}..{r1:.3f}, expected one time "
             f"scale across streams{hint}"
         )
+
+
+#: A stream that shares less than this fraction of the shorter of its own and the reference's
+#: time span with the reference ("mostly not overlapping") is an error, like one that does not
+#: overlap at all: the run would be pure INS with a handful of aiding epochs.
+MIN_OVERLAP_FRACTION = 0.1
+
+
+def check_coverage(
+    spans: dict[str, tuple[float, float]],
+    sources: dict[str, str] | None = None,
+    reference: str = "imu",
+    tolerance_s: float = 0.0,
+) -> dict[str, float]:
+    """Check the overlap of every stream with the reference's *whole* span (known once streamed).
+
+    Parameters
+    ----------
+    spans : dict stream -> (t_first, t_last) [s], the reference's real last sample included
+    sources : dict stream -> file name, for the message
+    reference : the stream the others must overlap
+    tolerance_s : less than this outside the reference's span is not counted (an IMU sample
+        averages the interval *ending* at its time: the stream covers one interval before it)
+
+    Returns
+    -------
+    dict stream -> seconds of that stream outside the reference's span (partial overlaps only;
+    those epochs are never used, the caller warns about them).
+
+    Raises
+    ------
+    InputError
+        No overlap (as :func:`check_overlap`), or an overlap shorter than
+        :data:`MIN_OVERLAP_FRACTION` of the shorter span: ``FILE: inputs.<stream>: time
+        t0..t1 overlaps <ref file> t0..t1 for only S s (P% of ...)``.
+    """
+    from fusionkit.errors import InputError
+
+    check_overlap(spans, sources, reference)
+    if reference not in spans:
+        return {}
+    r0, r1 = spans[reference]
+    names = sources or {}
+    outside: dict[str, float] = {}
+    for stream, (a, b) in spans.items():
+        if stream == reference:
+            continue
+        shared = min(b, r1) - max(a, r0)
+        shorter = min(b - a, r1 - r0)
+        if shorter > 0 and shared < MIN_OVERLAP_FRACTION * shorter:
+            raise InputError(
+                f"{names.get(stream, stream)}: inputs.{stream}: time {a:.3f}..{b:.3f} overlaps "
+                f"{names.get(reference, reference)} {r0:.3f}..{r1:.3f} for only {shared:.3f} s "
+                f"({100.0 * shared / shorter:.1f}% of the shorter span, expected at least "
+                f"{100.0 * MIN_OVERLAP_FRACTION:.0f}%); check time_offset_s and the files"
+            )
+        before, after = r0 - a, b - r1
+        gone = (before if before > tolerance_s else 0.0) + (after if after > tolerance_s else 0.0)
+        if gone > 0:
+            outside[stream] = round(gone, 6)
+    return outside

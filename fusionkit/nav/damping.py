@@ -158,9 +158,13 @@ def discrete_loop_matrix(
     return E - G @ K
 
 
-def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None:
-    """``None`` if the gains are usable at update interval ``dt`` [s], else a one-line reason."""
-    vals = f"k1_per_s={k1_per_s:g}, k2_per_m={k2_per_m:g}"
+def stability_problem(k1_per_s: float, k2_per_m: float, dt: float, prefix: str = "") -> str | None:
+    """``None`` if the gains are usable at update interval ``dt`` [s], else a one-line reason.
+
+    ``prefix`` is the params' name prefix of the pair (``maneuver_`` for ``maneuver_k1_per_s``),
+    so the message names the keys the user typed."""
+    k1n, k2n = f"{prefix}k1_per_s", f"{prefix}k2_per_m"
+    vals = f"{k1n}={k1_per_s:g}, {k2n}={k2_per_m:g}"
     if not (np.isfinite(k1_per_s) and np.isfinite(k2_per_m)):
         return f"damping gains must be finite, got {vals}"
     if k1_per_s < 0.0 or k2_per_m < 0.0:
@@ -169,10 +173,10 @@ def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None
         return f"update interval must be > 0 s, got dt={dt:g}"
     hint = ""
     if k1_per_s >= 1.0 or k2_per_m >= 1e-3:
-        hint = (
-            "; Table III's numbers are in 1e-3 1/s and 1e-6 1/m "
-            f"(k1_per_s={k1_per_s * 1e-3:g}, k2_per_m={k2_per_m * 1e-6:g})"
-        )
+        # rescale only the value that looks typed in Table III's units; the other one is kept
+        fixes = [f"{k1n}={k1_per_s * 1e-3:g}"] if k1_per_s >= 1.0 else []
+        fixes += [f"{k2n}={k2_per_m * 1e-6:g}"] if k2_per_m >= 1e-3 else []
+        hint = f"; Table III's numbers are in 1e-3 1/s and 1e-6 1/m ({', '.join(fixes)})"
     if k1_per_s * dt > K1_DT_MAX:
         return (
             f"damping gains {vals} are unstable at dt={dt:g} s: "
@@ -187,12 +191,12 @@ def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None
     return None
 
 
-def check_stable(k1_per_s: float, k2_per_m: float, dt: float) -> None:
+def check_stable(k1_per_s: float, k2_per_m: float, dt: float, prefix: str = "") -> None:
     """Raise ``ValueError`` (one line naming the values) if the gains are unstable at ``dt``.
 
     Rejects negative or non-finite gains, ``k1 dt > 0.5``, and a discrete horizontal
     loop (:func:`discrete_loop_matrix`) with spectral radius >= 1.
     """
-    msg = stability_problem(k1_per_s, k2_per_m, dt)
+    msg = stability_problem(k1_per_s, k2_per_m, dt, prefix)
     if msg is not None:
         raise ValueError(msg)

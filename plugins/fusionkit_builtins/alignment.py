@@ -86,6 +86,9 @@ class TwoStage(Alignment):
                 t_fine = min(t_fine, max(t_coarse, t_move))
         return t_coarse, t_fine
 
+    def streams_needed(self) -> tuple[str, ...]:
+        return ("gps", "magnetometer") if self.p.heading == "magnetometer" else ("gps",)
+
     def coarse(
         self,
         imu: StreamData,

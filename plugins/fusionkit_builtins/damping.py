@@ -162,8 +162,8 @@ class ManeuverAdaptiveParams(Params):
                 f"turn_off_radps={self.turn_off_radps:g} must not exceed "
                 f"turn_on_radps={self.turn_on_radps:g} (hysteresis)"
             )
-        dm.check_stable(self.nominal_k1_per_s, self.nominal_k2_per_m, self.update_dt_s)
-        dm.check_stable(self.maneuver_k1_per_s, self.maneuver_k2_per_m, self.update_dt_s)
+        dm.check_stable(self.nominal_k1_per_s, self.nominal_k2_per_m, self.update_dt_s, "nominal_")
+        dm.check_stable(self.maneuver_k1_per_s, self.maneuver_k2_per_m, self.update_dt_s, "maneuver_")
         return self
 
 

@@ -41,7 +41,19 @@ def test_version(capsys):
     out, err = capsys.readouterr()
     assert code == 0
     assert out.strip() == f"fusionkit {fusionkit.__version__}"
-    assert fusionkit.__version__ == "0.1.0" or fusionkit.__version__.count(".") >= 1
+
+
+def test_version_is_the_one_of_pyproject_and_of_the_installed_metadata():
+    """One version: pyproject.toml's, the installed distribution's and ``fusionkit.__version__``
+    (a release that bumps one of them and forgets another fails here)."""
+    import importlib.metadata
+    import re
+    import tomllib
+
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
+    assert re.fullmatch(r"\d+\.\d+\.\d+(?:(?:a|b|rc)\d+)?(?:\.dev\d+)?", declared), declared
+    assert fusionkit.__version__ == declared
+    assert importlib.metadata.version("fusionkit") == declared
 
 
 def test_version_of_the_installed_command_matches_the_package():
@@ -52,10 +64,17 @@ def test_version_of_the_installed_command_matches_the_package():
     assert proc.stdout.strip() == f"fusionkit {fusionkit.__version__}"
 
 
+@pytest.fixture
+def write(write):
+    """The core ``write`` fixture, with the IMU file the configs here name (validate checks it)."""
+    write("imu.csv", "t,gx_radps,gy_radps,gz_radps,ax_mps2,ay_mps2,az_mps2\n")
+    return write
+
+
 def test_validate_ok(fakes, write, capsys):
     write("good.yaml", GOOD)
     code, out, err = _run(capsys, "validate", "good.yaml")
-    assert (code, out, err) == (0, "ok\n", "")
+    assert (code, out, err) == (0, "ok (run config)\n", "")
 
 
 def test_validate_several_files_names_each(fakes, write, capsys):
@@ -63,7 +82,7 @@ def test_validate_several_files_names_each(fakes, write, capsys):
     write("bad.yaml", BAD)
     code, out, err = _run(capsys, "validate", "good.yaml", "bad.yaml")
     assert code == 2
-    assert out == "good.yaml: ok\n"
+    assert out == "good.yaml: ok (run config)\n"
     assert err == BAD_MESSAGE + "\n"
 
 
@@ -88,7 +107,7 @@ def test_bad_override_is_exit_2(fakes, write, capsys):
 def test_override_fixes_a_bad_value(fakes, write, capsys):
     write("bad.yaml", BAD)
     code, out, _ = _run(capsys, "validate", "bad.yaml", "--set", "pipeline.damping.params.k1_per_s=0.02")
-    assert (code, out) == (0, "ok\n")
+    assert (code, out) == (0, "ok (run config)\n")
 
 
 def test_missing_config_file(fakes, write, capsys):
@@ -196,7 +215,7 @@ def test_validate_honours_the_block_list(fakes, write, capsys):
     code, _, err = _run(capsys, "validate", "self_blocked.yaml")
     assert code == 2 and err.startswith("self_blocked.yaml:4: pipeline.damping.name: ") and "'fixed'" in err
     code, out, _ = _run(capsys, "validate", "self_blocked.yaml", "--set", "plugins.disable=[]")
-    assert (code, out) == (0, "ok\n")
+    assert (code, out) == (0, "ok (run config)\n")
 
 
 def _refs(node):
@@ -219,17 +238,31 @@ def test_schema_is_json_schema_of_the_whole_config(fakes, capsys):
     assert {"inputs", "pipeline", "sensors", "filter", "output", "plugins", "outages"} <= set(
         schema["properties"]
     )
-    assert schema["required"] == ["inputs"]
     defs = schema["$defs"]
+    # inputs is required of a complete config, not of one that extends another
+    assert "required" not in schema and "extends" in schema["properties"]
+    assert schema["if"] == {"not": {"required": ["extends"]}}
+    assert defs[schema["then"]["$ref"].split("/")[-1]]["required"] == ["inputs"]
     refs = list(_refs(schema))
     assert refs, "the schema refers to its definitions"
     for ref in refs:  # every reference resolves: a structurally valid schema
         assert ref.startswith("#/$defs/") and ref[len("#/$defs/") :] in defs, ref
-    pipeline = defs[schema["properties"]["pipeline"]["$ref"].split("/")[-1]]
+    complete = defs[schema["then"]["$ref"].split("/")[-1]]
+    pipeline = defs[complete["properties"]["pipeline"]["$ref"].split("/")[-1]]
     damping = pipeline["properties"]["damping"]
-    tags = {defs[m["$ref"].split("/")[-1]]["properties"]["name"]["const"] for m in damping["oneOf"]}
+    # with a name: that plugin; without: the slot's default (maneuver_adaptive)
+    assert damping["if"] == {"required": ["name"]}
+    members = damping["then"]["oneOf"]
+    tags = {defs[m["$ref"].split("/")[-1]]["properties"]["name"]["const"] for m in members}
     assert tags == {"fixed", "maneuver_adaptive"}
-    assert damping["discriminator"]["propertyName"] == "name"
+    assert damping["then"]["discriminator"]["propertyName"] == "name"
+    assert damping["else"] == {"$ref": "#/$defs/damping_maneuver_adaptive"}
+    # in a config that extends another, the parent names the plugin: any member's params
+    partial = defs[schema["properties"]["pipeline"]["$ref"].split("/")[-1]]["properties"]["damping"]
+    assert [m["$ref"] for m in partial["else"]["anyOf"]] == [
+        "#/$defs/partial_damping_fixed",
+        "#/$defs/partial_damping_maneuver_adaptive",
+    ]
 
 
 def test_schema_of_one_slot(fakes, capsys):

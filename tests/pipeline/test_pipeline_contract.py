@@ -59,7 +59,7 @@ def test_provenance_and_resolved_config(paper_run: Path, capsys: pytest.CaptureF
     assert data["output"]["rate_hz"] == 10.0
     capsys.readouterr()
     assert main(["validate", str(resolved)]) == 0
-    assert capsys.readouterr().out.strip() == "ok"
+    assert capsys.readouterr().out.strip() == "ok (run config)"
 
 
 def test_optional_tables_have_headers(paper_run: Path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import pytest
 from fk_plugin_fakes import plugin_source
@@ -296,8 +297,11 @@ def test_config_block_list(site, tmp_path, monkeypatch, capsys):
         "inputs:\n  simulate: {scenario: s.yaml}\npipeline:\n  damping: {name: fake_gain}\n"
         "plugins:\n  disable: [broken]\n"
     )
+    # validate checks the files a run would read: the scenario must exist (and be valid)
+    scenario = Path(__file__).resolve().parents[2] / "configs" / "scenarios" / "paper_drive.yaml"
+    (tmp_path / "s.yaml").write_text(scenario.read_text())
     code, out, err = _cli(capsys, "validate", "c.yaml")
-    assert (code, out, err) == (0, "ok\n", "")
+    assert (code, out, err) == (0, "ok (run config)\n", "")
     code, out, err = _cli(capsys, "validate", "c.yaml", "--disable", "fake")
     assert code == 2 and err.startswith("c.yaml:4: pipeline.damping") and err.count("\n") == 1
     code, _, err = _cli(capsys, "validate", "c.yaml", "--set", "plugins.disable=[]")
