@@ -341,16 +341,21 @@ def _data_loc(loc: Loc, data: Any) -> Loc:
             if isinstance(part, str) and part[:1].isupper():
                 continue  # a model-name step (function validators, unions)
             out.append(part)
-            node = None
+            node = _MISSING
         elif isinstance(node, list) and isinstance(part, int) and part < len(node):
             out.append(part)
             node = node[part]
         elif isinstance(node, list) and isinstance(part, str):
             continue
+        elif node is not _MISSING and isinstance(part, str):
+            continue  # below a value the data has: a union member's step (`float`, `list[float]`)
         else:
             out.append(part)
-            node = None
+            node = _MISSING
     return tuple(out)
+
+
+_MISSING = object()
 
 
 def _found(value: Any) -> str:

@@ -173,10 +173,19 @@ def stability_problem(k1_per_s: float, k2_per_m: float, dt: float, prefix: str =
         return f"update interval must be > 0 s, got dt={dt:g}"
     hint = ""
     if k1_per_s >= 1.0 or k2_per_m >= 1e-3:
-        # rescale only the value that looks typed in Table III's units; the other one is kept
-        fixes = [f"{k1n}={k1_per_s * 1e-3:g}"] if k1_per_s >= 1.0 else []
-        fixes += [f"{k2n}={k2_per_m * 1e-6:g}"] if k2_per_m >= 1e-3 else []
-        hint = f"; Table III's numbers are in 1e-3 1/s and 1e-6 1/m ({', '.join(fixes)})"
+        # suggest the smallest change that looks like a unit slip and makes the pair stable: k1 in
+        # 1e-3 1/s, or k2 in 1e-6 1/m, or both; a value that is fine as it is stays as it is
+        k1s, k2s = k1_per_s * 1e-3, k2_per_m * 1e-6
+        options = []
+        if k1_per_s >= 1.0:
+            options.append(((k1s, k2_per_m), f"{k1n}={k1s:g}"))
+        if k2_per_m >= 1e-3:
+            options.append(((k1_per_s, k2s), f"{k2n}={k2s:g}"))
+        if k1_per_s >= 1.0 and k2_per_m >= 1e-3:
+            options.append(((k1s, k2s), f"{k1n}={k1s:g}, {k2n}={k2s:g}"))
+        fixes = [text for (a, b), text in options if stability_problem(a, b, dt) is None]
+        if fixes:
+            hint = f"; Table III's numbers are in 1e-3 1/s and 1e-6 1/m ({fixes[0]})"
     if k1_per_s * dt > K1_DT_MAX:
         return (
             f"damping gains {vals} are unstable at dt={dt:g} s: "
