@@ -157,6 +157,8 @@ def registry_for(data: dict[str, Any], disable: Iterable[str] = ()) -> Registry:
     configured = (data.get("plugins") or {}).get("disable") or [] if isinstance(data, dict) else []
     if not isinstance(configured, list):
         configured = []
+    # names only: anything else is the config model's error (plugins.disable[i]: a valid string)
+    configured = [name for name in configured if isinstance(name, str)]
     return get_registry(disable=[*configured, *disable])
 
 

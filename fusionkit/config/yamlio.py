@@ -139,8 +139,15 @@ def load_yaml(path: Path | str, text: str | None = None) -> Document:
         line = mark.line + 1 if mark else 1
         problem = exc.problem or exc.context or "syntax error"
         raise InputError(f"{name}:{line}: bad YAML: {problem}") from None
+    except yaml.reader.ReaderError as exc:  # a control character: one line, at its line
+        line = text[: exc.position].count("\n") + 1
+        raise InputError(
+            f"{name}:{line}: bad YAML: unacceptable character #x{exc.character:04x} ({exc.reason})"
+            if isinstance(exc.character, int)
+            else f"{name}:{line}: bad YAML: {exc.reason}"
+        ) from None
     except yaml.YAMLError as exc:
-        raise InputError(f"{name}:1: bad YAML: {exc}") from None
+        raise InputError(f"{name}:1: bad YAML: {str(exc).splitlines()[0]}") from None
     locs: dict[Loc, str] = {}
     data = {} if node is None else _construct(node, (), locs, name)
     locs.setdefault((), f"{name}:1")

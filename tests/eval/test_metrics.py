@@ -248,8 +248,14 @@ def test_chi2_band_and_consistency():
     lo, hi = chi2_band(2, 1, 0.95)
     assert lo == pytest.approx(chi2.ppf(0.025, 2)) and hi == pytest.approx(chi2.ppf(0.975, 2))
     lo20, hi20 = chi2_band(6, 20, 0.95)
-    assert lo20 < 6 < hi20 and hi20 - lo20 < hi - lo + 10
     assert lo20 == pytest.approx(chi2.ppf(0.025, 120) / 20)
+    assert hi20 == pytest.approx(chi2.ppf(0.975, 120) / 20)
+    # averaging 20 runs narrows the band about sqrt(20)-fold around dof: 6 in [4.579, 7.611] against
+    # one run's [1.237, 14.449] (the chi-square quantiles; a band that did not shrink fails here)
+    lo1, hi1 = chi2_band(6, 1, 0.95)
+    assert (lo20, hi20) == (pytest.approx(4.5786, abs=1e-4), pytest.approx(7.6106, abs=1e-4))
+    assert (lo1, hi1) == (pytest.approx(1.2373, abs=1e-4), pytest.approx(14.4494, abs=1e-4))
+    assert (hi1 - lo1) / (hi20 - lo20) == pytest.approx(math.sqrt(20), rel=0.03)
     rng = np.random.default_rng(3)
     m, n, k = 20, 2000, 6
     runs = (rng.standard_normal((m, n, k)) ** 2).sum(axis=2)  # chi2(k) per epoch and run

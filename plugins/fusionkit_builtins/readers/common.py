@@ -167,9 +167,15 @@ class ImuTracker:
 
     def _check_units(self, t: np.ndarray, gyro: np.ndarray, acc: np.ndarray, line: int) -> None:
         sel = t <= t[0] + 1.0
-        norm = float(np.mean(np.linalg.norm(acc[sel], axis=1)))
+        with np.errstate(over="ignore", invalid="ignore"):  # a huge value: not finite, left out
+            norms = np.linalg.norm(acc[sel], axis=1)
+            wnorms = np.linalg.norm(gyro[sel], axis=1)
+        norms, wnorms = norms[np.isfinite(norms)], wnorms[np.isfinite(wnorms)]
+        if norms.size == 0:
+            return  # no finite sample in the first second: nothing to judge the units by
+        norm = float(np.mean(norms))
         if 0.5 * G0 <= norm <= 2.0 * G0:
-            wnorm = float(np.mean(np.linalg.norm(gyro[sel], axis=1)))
+            wnorm = float(np.mean(wnorms)) if wnorms.size else 0.0
             if wnorm > 20.0:
                 raise InputError(
                     f"{self.source}:{line}: gyro rate norm {wnorm:.3g} rad/s in the first second, "

@@ -236,6 +236,14 @@ class RtklibPosReader(BaseReader):
             bad.fault(int(lines[i]), f"Q={q[i]:g}, expected an RTKLIB quality 0..7", "bad_values")
         keep &= q_ok
         n = d.shape[0]
+        # standard deviations (signed roots, m or m/s): finite and below 10 km, else the line is bad
+        sd_keys = [k for k in where if k.startswith("sd")]
+        for k in sd_keys:
+            keep &= range_mask(col(k), lines, -1e4, 1e4, k, bad, keep)
+        if sd_keys and not keep.all():
+            d = d.copy()
+            for k in sd_keys:
+                d[~keep, where[k]] = np.nan  # dropped rows: no overflow in the covariances below
         if ecef:
             C = earth.dcm_ecef_to_ned(lat, lon)
             names_sd = ["sdx", "sdy", "sdz", "sdxy", "sdyz", "sdzx"]
