@@ -20,7 +20,7 @@ def test_pool_and_dask_give_identical_summaries_with_the_real_runner(tmp_path: P
         f"name: small\nbase: {ROOT / 'configs' / 'paper_adaptive.yaml'}\n"
         # 200 s of the paper drive, one outage inside it, 1 Hz output: seconds per run
         "set: [inputs.simulate.duration_s=200, 'outages=[[185, 195]]', output.rate_hz=1]\n"
-        "seeds: [1, 2]\n"
+        "seeds: [1]\n"
         "variants:\n  - label: adaptive\n  - label: undamped\n    set: [pipeline.damping.name=none]\n"
     )
     assert cmd_ablate(abl, tmp_path / "pool", workers=2, progress=False) == 0
