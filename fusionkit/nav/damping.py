@@ -158,9 +158,13 @@ def discrete_loop_matrix(
     return E - G @ K
 
 
-def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None:
-    """``None`` if the gains are usable at update interval ``dt`` [s], else a one-line reason."""
-    vals = f"k1_per_s={k1_per_s:g}, k2_per_m={k2_per_m:g}"
+def stability_problem(k1_per_s: float, k2_per_m: float, dt: float, prefix: str = "") -> str | None:
+    """``None`` if the gains are usable at update interval ``dt`` [s], else a one-line reason.
+
+    ``prefix`` is the params' name prefix of the pair (``maneuver_`` for ``maneuver_k1_per_s``),
+    so the message names the keys the user typed."""
+    k1n, k2n = f"{prefix}k1_per_s", f"{prefix}k2_per_m"
+    vals = f"{k1n}={k1_per_s:g}, {k2n}={k2_per_m:g}"
     if not (np.isfinite(k1_per_s) and np.isfinite(k2_per_m)):
         return f"damping gains must be finite, got {vals}"
     if k1_per_s < 0.0 or k2_per_m < 0.0:
@@ -169,10 +173,19 @@ def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None
         return f"update interval must be > 0 s, got dt={dt:g}"
     hint = ""
     if k1_per_s >= 1.0 or k2_per_m >= 1e-3:
-        hint = (
-            "; Table III's numbers are in 1e-3 1/s and 1e-6 1/m "
-            f"(k1_per_s={k1_per_s * 1e-3:g}, k2_per_m={k2_per_m * 1e-6:g})"
-        )
+        # suggest the smallest change that looks like a unit slip and makes the pair stable: k1 in
+        # 1e-3 1/s, or k2 in 1e-6 1/m, or both; a value that is fine as it is stays as it is
+        k1s, k2s = k1_per_s * 1e-3, k2_per_m * 1e-6
+        options = []
+        if k1_per_s >= 1.0:
+            options.append(((k1s, k2_per_m), f"{k1n}={k1s:g}"))
+        if k2_per_m >= 1e-3:
+            options.append(((k1_per_s, k2s), f"{k2n}={k2s:g}"))
+        if k1_per_s >= 1.0 and k2_per_m >= 1e-3:
+            options.append(((k1s, k2s), f"{k1n}={k1s:g}, {k2n}={k2s:g}"))
+        fixes = [text for (a, b), text in options if stability_problem(a, b, dt) is None]
+        if fixes:
+            hint = f"; Table III's numbers are in 1e-3 1/s and 1e-6 1/m ({fixes[0]})"
     if k1_per_s * dt > K1_DT_MAX:
         return (
             f"damping gains {vals} are unstable at dt={dt:g} s: "
@@ -187,12 +200,12 @@ def stability_problem(k1_per_s: float, k2_per_m: float, dt: float) -> str | None
     return None
 
 
-def check_stable(k1_per_s: float, k2_per_m: float, dt: float) -> None:
+def check_stable(k1_per_s: float, k2_per_m: float, dt: float, prefix: str = "") -> None:
     """Raise ``ValueError`` (one line naming the values) if the gains are unstable at ``dt``.
 
     Rejects negative or non-finite gains, ``k1 dt > 0.5``, and a discrete horizontal
     loop (:func:`discrete_loop_matrix`) with spectral radius >= 1.
     """
-    msg = stability_problem(k1_per_s, k2_per_m, dt)
+    msg = stability_problem(k1_per_s, k2_per_m, dt, prefix)
     if msg is not None:
         raise ValueError(msg)
