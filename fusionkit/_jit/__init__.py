@@ -31,6 +31,7 @@ import functools
 import os
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -70,12 +71,59 @@ def ensure_numba() -> None:
         _import_numba()
 
 
+#: Seconds spent importing numba and inside numba's compiler lock (compiling kernels or
+#: loading them from the cache), for the ``timing`` block of a run's report.
+JIT_SECONDS: dict[str, float] = {"import_s": 0.0, "compile_or_load_s": 0.0}
+
+
+#: The clock of the timing figures: wall time, or this process's CPU time with
+#: ``FUSIONKIT_TIMING_CLOCK=cpu`` (steadier on a shared machine).
+TIMING_CLOCK: str = "cpu" if os.environ.get("FUSIONKIT_TIMING_CLOCK") == "cpu" else "wall"
+clock: Callable[[], float] = time.process_time if TIMING_CLOCK == "cpu" else time.perf_counter
+
+
+def jit_seconds() -> float:
+    """Seconds spent so far importing numba and compiling or loading kernels (this process)."""
+    return JIT_SECONDS["import_s"] + JIT_SECONDS["compile_or_load_s"]
+
+
+class _LockTimer:
+    """numba event listener: wall time inside numba's (re-entrant) compiler lock."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.t0 = 0.0
+
+    def on_start(self, event: Any) -> None:
+        if self.depth == 0:
+            self.t0 = clock()
+        self.depth += 1
+
+    def on_end(self, event: Any) -> None:
+        self.depth -= 1
+        if self.depth == 0:
+            JIT_SECONDS["compile_or_load_s"] += clock() - self.t0
+
+
 def _import_numba() -> Any:
     """numba, imported with its cache directed to :func:`cache_dir` (a user's own
     ``NUMBA_CACHE_DIR`` is left alone)."""
     if "numba" not in sys.modules and not os.environ.get("NUMBA_CACHE_DIR"):
         os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
+    first = "numba" not in sys.modules
+    t0 = clock()
     import numba
+
+    if first:
+        JIT_SECONDS["import_s"] += clock() - t0
+        from numba.core import event
+
+        timer = _LockTimer()
+        listener = type("_FkLockListener", (event.Listener,), {
+            "on_start": lambda self, ev: timer.on_start(ev),
+            "on_end": lambda self, ev: timer.on_end(ev),
+        })()
+        event.register("numba:compiler_lock", listener)
 
     if not getattr(numba.config, "CACHE_DIR", "") and not os.environ.get("NUMBA_CACHE_DIR"):
         # numba was imported before us, without a cache directory: set it for our kernels

@@ -5,7 +5,10 @@
 - navigator: the whole navigator (alignment, EKF, damping, aiding) on a
   simulated drive of ``--duration-s`` seconds, metrics-only (no files), run in a
   fresh subprocess so that its peak RSS is its own;
-- readers: the native IMU CSV reader on a generated file.
+- readers: the native IMU CSV reader on a generated file;
+- e2e (``--what e2e``): ``fusionkit run`` as a subprocess on simulated file drives
+  (:func:`fusionkit.study.bench.bench_e2e`), wall time split into start-up, read, jit,
+  navigate and write, peak RSS and IMU samples/s.
 
 Figures are IMU samples per second of wall time on one core, and peak RSS.
 """
@@ -24,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from fusionkit._jit import path_name
+from fusionkit.errors import InputError
 
 
 def _rss_mb() -> float:
@@ -143,6 +147,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         results.append(json.loads(out.stdout.strip().splitlines()[-1]))
     if args.what in ("all", "readers"):
         results.append(bench_readers())
+    if args.what == "e2e":  # not in "all": it simulates drives (minutes)
+        from fusionkit.study.bench import E2E_DRIVES, bench_e2e
+
+        drives = args.drive or [k for k, v in E2E_DRIVES.items() if v["default"]]
+        for name in drives:
+            if name not in E2E_DRIVES:
+                raise InputError(f"--drive {name}: unknown drive, expected one of {', '.join(E2E_DRIVES)}")
+            work = Path(args.work_dir) / name if args.work_dir else None
+            results.append(bench_e2e(name, work, list(args.overrides), repeat=args.repeat, clock=args.clock))
     if args.json:
         print(json.dumps(results, indent=2))
     else:

@@ -209,7 +209,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--duration-s", type=float, default=3600.0, help="simulated drive length [s]")
     p.add_argument("--samples", type=int, default=5_000_000, help="IMU samples for the mechanization bench")
-    p.add_argument("--what", choices=["all", "mechanization", "navigator", "readers"], default="all")
+    p.add_argument("--what", choices=["all", "mechanization", "navigator", "readers", "e2e"], default="all")
+    p.add_argument(
+        "--drive", action="append", default=None, metavar="NAME",
+        help="e2e: a drive to run (repeatable; default the 1 h drives; 24h_gnss1 on request)",
+    )
+    p.add_argument("--work-dir", default=None, metavar="DIR", help="e2e: keep the simulated drives here")
+    p.add_argument("--repeat", type=int, default=1, help="e2e: runs per drive, the fastest reported")
+    p.add_argument(
+        "--clock", choices=["wall", "cpu"], default="wall",
+        help="e2e: split wall time, or CPU time (steadier on a shared machine)",
+    )
     _common(p)
     p.set_defaults(func=cmd_bench)
 

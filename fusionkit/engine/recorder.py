@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from fusionkit import __version__
+from fusionkit._jit import clock, jit_seconds
 from fusionkit.engine.inputs import first_in_bin, withheld_mask
 from fusionkit.engine.regimes import MODES
 from fusionkit.io.csvio import TRAJECTORY_COLUMNS
@@ -43,6 +44,7 @@ class TrajectoryWriter:
         self.keep_mode: list[np.ndarray] = []
         self.fh = None
         self.rows = 0
+        self.write_s = 0.0  # wall time in write(), kernel loading excluded (the run's timing block)
         self._last_bin = -math.inf
         self._last_mbin = -math.inf
         # the metrics copy: metrics_rate_hz inside the outage windows (+-5 s), 1 Hz elsewhere
@@ -58,6 +60,13 @@ class TrajectoryWriter:
         return first_in_bin(t, rate, last)
 
     def write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
+        t0, jit0 = clock(), jit_seconds()
+        try:
+            self._write(t, nav, mode)
+        finally:
+            self.write_s += clock() - t0 - (jit_seconds() - jit0)
+
+    def _write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
         from fusionkit.nav.attitude import euler_from_quat
 
         if len(t) == 0:

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from fusionkit._jit import clock, jit_seconds
 from fusionkit.engine.assembly import assemble
 from fusionkit.engine.inputs import Inputs, load_inputs, withheld_mask
 from fusionkit.engine.navigator import Navigator
@@ -61,7 +62,7 @@ def _reference_dict(
 
 def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None) -> dict[str, Any]:
     """Run a validated config; write the run directory when ``out_dir`` is given."""
-    t0 = time.perf_counter()
+    t0, t_wall0 = clock(), time.perf_counter()
     cfg = loaded.model
     if cfg.inputs.simulate is not None and not cfg.sensors.model_fields_set:
         # one home of sensor figures: a config without its own takes the scenario's, for truth and filter
@@ -73,16 +74,23 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     pm = loaded.registry.pm
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
+    t_read = clock()
     inputs = load_inputs(asm)
+    spent = {"read_s": clock() - t_read, "imu_s": 0.0}
+    inputs.imu_blocks = _timed_blocks(inputs.imu_blocks, spent)  # the IMU is read while navigating
     windows = outage_windows(cfg, inputs)
     pm.hook.fusionkit_run_started(config=loaded.data, out_dir=out_dir)
     scored = inputs.streams.get("reference") is not None or bool(windows)
     out = TrajectoryWriter(out_dir, cfg, metrics_rate_hz=10.0 if scored else None, windows=windows)
     rec = RunRecorder(out_dir, cfg, asm.error_model.state_names)
+    jit0 = jit_seconds()
+    t_nav = clock()
     try:
         report = Navigator(asm, inputs, windows, out, rec).run()
     finally:
         out.close()
+    t_nav = clock() - t_nav
+    spent["jit_s"] = jit_seconds() - jit0
     report["outages"] = [list(w) for w in windows]
     for stream, c in inputs.counts.items():
         report["counts"][f"{stream}_reader"] = c
@@ -92,17 +100,49 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
         from fusionkit.eval.metrics import evaluate
 
         report["metrics"] = evaluate(out.trajectory(), ref, windows)
-    report["runtime_s"] = round(time.perf_counter() - t0, 3)
+    report["runtime_s"] = round(time.perf_counter() - t_wall0, 3)
     report["imu_samples_per_s"] = round(report["counts"]["imu_samples"] / max(report["runtime_s"], 1e-9))
     # each plugin's entries under its own name, so that two plugins' keys cannot collide
     for impl in reversed(pm.hook.fusionkit_report_extra.get_hookimpls()):
         extra = impl.function(report=report)
         if extra:
             report.setdefault("extra", {})[impl.plugin_name] = extra
+    report["timing"] = _timing(t0, t_nav, spent, out.write_s)
     if out_dir is not None:
+        t_files = clock()
         write_run_dir(out_dir, loaded, rec, inputs.files, report, argv)
+        report["timing"]["files_s"] = round(clock() - t_files, 4)
     pm.hook.fusionkit_run_finished(report=report, out_dir=out_dir)
     return report
+
+
+def _timed_blocks(blocks: Iterable[Any], spent: dict[str, float]) -> Iterable[Any]:
+    """The IMU blocks, with the time spent producing them (reading) added to ``spent``."""
+    it = iter(blocks)
+    while True:
+        t, j = clock(), jit_seconds()
+        block = next(it, None)
+        spent["imu_s"] += clock() - t - (jit_seconds() - j)
+        if block is None:
+            return
+        yield block
+
+
+def _timing(t0: float, t_nav: float, spent: dict[str, float], write_s: float) -> dict[str, Any]:
+    """Where the run's time went [s]: reading the inputs, importing numba and compiling
+    or loading kernels (its cache), navigating, writing the trajectory (each excluding the
+    others); ``files_s`` (report.json and the other files, written after) is added by the
+    caller."""
+    from fusionkit._jit import TIMING_CLOCK
+
+    return {
+        "clock": TIMING_CLOCK,
+        "run_s": round(clock() - t0, 4),
+        "read_s": round(spent["read_s"] + spent["imu_s"], 4),
+        "jit_s": round(spent["jit_s"], 4),
+        "navigate_s": round(max(t_nav - spent["imu_s"] - write_s - spent["jit_s"], 0.0), 4),
+        "write_s": round(write_s, 4),
+    }
 
 
 def run_config(

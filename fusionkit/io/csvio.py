@@ -35,6 +35,7 @@ from typing import IO, Any, Literal
 import numpy as np
 
 from fusionkit.errors import InputError
+from fusionkit.io.fastcsv import parse_numeric
 
 __all__ = [
     "OnBadLine",
@@ -302,6 +303,9 @@ class _Parser:
 
     def _loadtxt(self, data: bytes) -> np.ndarray | None:
         """The C-speed parse of well-formed lines, or None (the caller then locates the bad line)."""
+        fast = parse_numeric(data, self.n_cols, self.delimiter, self.usecols)  # the `fast` extra
+        if fast is not None:
+            return fast
         try:
             return np.loadtxt(
                 io.BytesIO(data),
