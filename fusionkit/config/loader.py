@@ -119,6 +119,11 @@ class OutputSettings(BaseModel):
     states: bool = Field(True, description="write states.csv (error states and sigmas per epoch)")
     events: bool = Field(True, description="write events.csv (rejections, regime changes)")
     gains: bool = Field(True, description="write gains.csv (damping gains per epoch)")
+    format: Literal["csv", "parquet"] = Field(
+        "csv",
+        description="trajectory file: trajectory.csv (text), or trajectory.parquet (the same columns, "
+        "float64 values unrounded; needs pyarrow, the fast extra)",
+    )
 
 
 class PluginSettings(BaseModel):

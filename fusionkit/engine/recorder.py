@@ -50,7 +50,10 @@ class TrajectoryWriter:
         # the metrics copy: metrics_rate_hz inside the outage windows (+-5 s), 1 Hz elsewhere
         self.windows = [(a - 5.0, b + 5.0) for a, b in (windows or [])]
         self._last_slow = -math.inf
-        if out_dir is not None:
+        self._parquet: Any = None
+        if out_dir is not None and getattr(cfg.output, "format", "csv") == "parquet":
+            self._parquet = _ParquetTrajectory(out_dir / "trajectory.parquet")
+        elif out_dir is not None:
             self.fh = open(out_dir / "trajectory.csv", "wb")
             self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
 
@@ -78,7 +81,7 @@ class TrajectoryWriter:
                 mm &= slow | withheld_mask(t, self.windows)
             self.keep.append(np.column_stack([t[mm], nav[mm]]))
             self.keep_mode.append(mode[mm])
-        if self.fh is None:
+        if self.fh is None and self._parquet is None:
             return
         m, self._last_bin = self._thin(t, self.rate, self._last_bin)
         if not m.any():
@@ -89,10 +92,16 @@ class TrajectoryWriter:
         table = np.column_stack(
             [t[m], np.degrees(sel[:, 0]), np.degrees(sel[:, 1]), sel[:, 2], sel[:, 3:6], rpy[:, :2], yaw]
         )
-        self.fh.write(format_fixed(table, _DECIMALS, mode[m], MODES))
+        if self._parquet is not None:
+            self._parquet.write(table, mode[m])
+        elif self.fh is not None:
+            self.fh.write(format_fixed(table, _DECIMALS, mode[m], MODES))
         self.rows += int(m.sum())
 
     def close(self) -> None:
+        if self._parquet is not None:
+            self._parquet.close()
+            self._parquet = None
         if self.fh is not None:
             self.fh.close()
             self.fh = None
@@ -116,6 +125,37 @@ class TrajectoryWriter:
 #: Decimals of trajectory.csv's numeric columns (t 1 ms, lat/lon 1e-9 deg ~ 0.1 mm, h 1 mm, v 0.1 mm/s,
 #: angles 1e-4 deg), written by the compiled fixed-point formatter (byte-identical to ``'%.*f'``).
 _DECIMALS = (3, 9, 9, 3, 4, 4, 4, 4, 4, 4)
+
+
+class _ParquetTrajectory:
+    """trajectory.parquet (``output.format: parquet``): the trajectory.csv columns, float64 values
+    unrounded, ``mode`` as a dictionary-encoded string; one row group per block written."""
+
+    def __init__(self, path: Path):
+        from fusionkit.errors import InputError
+
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise InputError(
+                "output.format: parquet needs pyarrow, expected it installed (pip install 'fusionkit[fast]')"
+            ) from None
+        self.pa = pa
+        fields = [pa.field(c, pa.float64()) for c in TRAJECTORY_COLUMNS[:-1]]
+        fields.append(pa.field("mode", pa.dictionary(pa.int8(), pa.string())))
+        self.schema = pa.schema(fields)
+        self.modes = pa.array(list(MODES), pa.string())
+        self.writer = pq.ParquetWriter(str(path), self.schema)
+
+    def write(self, table: np.ndarray, mode: np.ndarray) -> None:
+        pa = self.pa
+        cols = [pa.array(table[:, j]) for j in range(table.shape[1])]
+        cols.append(pa.DictionaryArray.from_arrays(pa.array(mode.astype(np.int8)), self.modes))
+        self.writer.write_batch(pa.record_batch(cols, schema=self.schema))
+
+    def close(self) -> None:
+        self.writer.close()
 
 
 class GainStats:

@@ -51,7 +51,9 @@ def test_fast_parse_declines_what_it_cannot_vouch_for():
 
 def _random_table(path, n=30_000):
     rng = np.random.default_rng(3)
-    a = np.column_stack([np.arange(1, n + 1) * 0.01, rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-9, 9, (n, 3))])
+    a = np.column_stack(
+        [np.arange(1, n + 1) * 0.01, rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-9, 9, (n, 3))]
+    )
     with open(path, "w") as fh:
         fh.write("t,a,b,c\n")
         for row in a:  # repr: the shortest text that gives the same double

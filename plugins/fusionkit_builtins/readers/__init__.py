@@ -9,6 +9,7 @@ name               files                                                    stre
 ``nmea``           NMEA 0183 GGA/RMC/VTG (+GST, GSA, ZDA)                     gps
 ``kfgins``         KF-GINS IMU (increments) and GNSS / reference text         imu, gps, reference
 ``generic_csv``    any delimited text, columns/units/axes declared in config  all five
+``parquet``        the native columns in Parquet or Feather (``fast`` extra)  all five
 =================  =======================================================  =====================
 
 Every reader returns :class:`fusionkit.plugin.StreamData` in SI units with the canonical
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 from fusionkit.constants import G0
 from fusionkit.plugin import ComponentSpec, hookimpl
+from fusionkit_builtins.readers.columnar import ColumnarReader
 from fusionkit_builtins.readers.common import TimeScale
 from fusionkit_builtins.readers.fusionkit_csv import CsvParams, FusionkitCsvReader
 from fusionkit_builtins.readers.generic_csv import (
@@ -40,6 +42,7 @@ from fusionkit_builtins.readers.rtklib_imu import RtklibImuParams, RtklibImuRead
 from fusionkit_builtins.readers.rtklib_pos import RtklibPosParams, RtklibPosReader
 
 __all__ = [
+    "ColumnarReader",
     "CsvParams",
     "FusionkitCsvReader",
     "RtklibPosParams",
@@ -109,5 +112,12 @@ def fusionkit_register_components() -> list[ComponentSpec]:
             GenericCsvParams,
             GenericCsvReader,
             "any delimited text: columns, units, axes and time scale declared in config",
+        ),
+        ComponentSpec(
+            "reader",
+            "parquet",
+            CsvParams,
+            ColumnarReader,
+            "the native columns in Parquet or Arrow/Feather files (needs pyarrow: the fast extra)",
         ),
     ]

@@ -10,7 +10,14 @@ import numpy as np
 from pydantic import Field
 
 from fusionkit.errors import InputError
-from fusionkit.io.csvio import NATIVE_COLUMNS, BadLines, header_columns, iter_numeric_csv, read_header
+from fusionkit.io.csvio import (
+    NATIVE_COLUMNS,
+    BadLines,
+    CsvBlock,
+    header_columns,
+    iter_numeric_csv,
+    read_header,
+)
 from fusionkit.plugin import STREAMS, Params, StreamData
 from fusionkit_builtins.readers.common import (
     BadLineOptions,
@@ -55,6 +62,34 @@ class FusionkitCsvReader(BaseReader):
     def params_model(cls) -> type[Params]:
         return CsvParams
 
+    def _header(self, path: Path, expect: str) -> list[str]:
+        """The file's column names (the columnar reader reads them from its schema)."""
+        return read_header(path, expected=expect)
+
+    def _blocks(
+        self,
+        path: Path,
+        header: list[str],
+        usecols: list[int],
+        finite: list[int] | bool,
+        bad: BadLines,
+        block_rows: int,
+        src: str,
+    ) -> Iterator[CsvBlock]:
+        """The good rows, the ``usecols`` columns, in blocks (finite, strictly increasing t)."""
+        return iter_numeric_csv(
+            path,
+            len(header),
+            skip_header=1,
+            names=header,
+            usecols=usecols,
+            finite=finite,
+            time_col=0,
+            bad=bad,
+            block_rows=block_rows,
+            source=src,
+        )
+
     def _iter(self, path: Path, stream: str, block_rows: int) -> Iterator[StreamData]:
         p: CsvParams = self.params
         src = str(path)
@@ -62,7 +97,7 @@ class FusionkitCsvReader(BaseReader):
             raise InputError(f"{src}: inputs.{stream}.instantaneous: applies to the imu stream only")
         required, optional = NATIVE_COLUMNS[stream]
         expect = "a header line " + ",".join(required)
-        header = read_header(path, expected=expect)
+        header = self._header(path, expect)
         index = header_columns(header, required, optional, source=src)
         present_opt = [c for c in optional if c in index]
         order = list(required) + present_opt
@@ -78,18 +113,7 @@ class FusionkitCsvReader(BaseReader):
             meta["imu_samples"] = (
                 "instantaneous -> interval averages (trapezoid)" if p.instantaneous else "interval averages"
             )
-        for blk in iter_numeric_csv(
-            path,
-            len(header),
-            skip_header=1,
-            names=header,
-            usecols=usecols,
-            finite=finite,
-            time_col=0,
-            bad=bad,
-            block_rows=block_rows,
-            source=src,
-        ):
+        for blk in self._blocks(path, header, usecols, finite, bad, block_rows, src):
             d, lines = blk.data, blk.lines
             t = d[:, 0].copy()
             keep = np.ones(t.shape[0], dtype=bool)
