@@ -226,6 +226,8 @@ class RunRecorder:
         self.keep_states = bool(out_dir is not None and cfg.output.states)
         self.keep_gains = bool(out_dir is not None and cfg.output.gains)
         self.states_rows: list[np.ndarray] = []
+        self._states_buf: np.ndarray | None = None
+        self._states_n = 0
         self._states_started = False
 
     def event(self, t: float, kind: str, **info: Any) -> None:
@@ -252,13 +254,29 @@ class RunRecorder:
 
     def state_row(self, t: float, x: np.ndarray, P: np.ndarray) -> None:
         if self.keep_states:
-            sig = np.sqrt(np.clip(np.diag(P), 0, None))
-            self.states_rows.append(np.concatenate(([t], x, sig)))
-            if len(self.states_rows) >= 4096:
+            # into a preallocated block (no per-epoch allocations); the same numbers as
+            # concatenate((t, x, sqrt(clip(diag(P), 0)))), written 4096 rows at a time
+            buf = self._states_buf
+            n = x.shape[0]
+            if buf is None or buf.shape[1] != 1 + 2 * n:
+                self.flush_states()
+                buf = self._states_buf = np.empty((4096, 1 + 2 * n))
+            row = buf[self._states_n]
+            row[0] = t
+            row[1 : n + 1] = x
+            sig = row[n + 1 :]
+            np.maximum(P.diagonal(), 0.0, out=sig)
+            np.sqrt(sig, out=sig)
+            self._states_n += 1
+            if self._states_n == buf.shape[0]:
                 self.flush_states()
 
     def flush_states(self) -> None:
         """Append the buffered rows of states.csv (written in blocks, never held whole)."""
+        if self._states_n:
+            assert self._states_buf is not None
+            self.states_rows.append(self._states_buf[: self._states_n].copy())
+            self._states_n = 0
         if not self.states_rows or self.out_dir is None:
             return
         path = self.out_dir / "states.csv"
@@ -267,7 +285,7 @@ class RunRecorder:
             if new:
                 names = self.state_names
                 fh.write(",".join(["t", *names, *(f"sigma_{n}" for n in names)]) + "\n")
-            rows = np.array(self.states_rows)
+            rows = np.concatenate(self.states_rows) if len(self.states_rows) > 1 else self.states_rows[0]
             np.savetxt(fh, rows, delimiter=",", fmt=["%.6f"] + ["%.9g"] * (rows.shape[1] - 1))
         self._states_started = True
         self.states_rows = []

@@ -6,6 +6,7 @@ config -> :func:`~fusionkit.engine.assembly.assemble` -> :func:`~fusionkit.engin
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Iterable
 from pathlib import Path
@@ -18,6 +19,7 @@ from fusionkit.engine.assembly import assemble
 from fusionkit.engine.inputs import Inputs, load_inputs, withheld_mask
 from fusionkit.engine.navigator import Navigator
 from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter, write_run_dir
+from fusionkit.io.jsonio import jsonable
 from fusionkit.plugin import StreamData
 
 __all__ = ["run_config", "run_data", "run_loaded", "summary_lines", "outage_windows"]
@@ -112,6 +114,8 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
         t_files = clock()
         write_run_dir(out_dir, loaded, rec, inputs.files, report, argv)
         report["timing"]["files_s"] = round(clock() - t_files, 4)
+        # report.json was written before its own files were: add their time (a small file)
+        (out_dir / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     pm.hook.fusionkit_run_finished(report=report, out_dir=out_dir)
     return report
 

@@ -255,7 +255,7 @@ def bench_e2e(
                     else None,
                 }
             )
-            if name.startswith("1h_gnss1"):
+            if name == "1h_gnss1":
                 fig["kfgins_ratio"] = round(KFGINS_1H_WALL_S / fig["wall_s"], 2)
             if best is None or fig["wall_s"] < best["wall_s"]:
                 best = fig
