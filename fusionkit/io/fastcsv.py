@@ -95,6 +95,7 @@ def parse_numeric(
                 strings_can_be_null=False,
                 quoted_strings_can_be_null=False,
             ),
+            memory_pool=pa.system_memory_pool(),  # malloc: freed chunks leave the process's RSS
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError, ValueError):
         return None
