@@ -141,9 +141,9 @@ E2E_DRIVES: dict[str, dict[str, Any]] = {
     "24h_gnss1": {
         "scenario": "soak_24h",
         "gps_hz": 1.0,
-        "sets": [],
+        "sets": ["output.rate_hz=1"],
         "default": False,
-        "about": "24 h, 100 Hz IMU, 1 Hz GNSS, 10 Hz odometer (damping) and magnetometer",
+        "about": "24 h, 100 Hz IMU, 1 Hz GNSS, 10 Hz odometer (damping) and magnetometer, trajectory at 1 Hz",
     },
 }
 
