@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from fusionkit import __version__
+from fusionkit._jit import clock, jit_seconds
 from fusionkit.engine.inputs import first_in_bin, withheld_mask
 from fusionkit.engine.regimes import MODES
 from fusionkit.io.csvio import TRAJECTORY_COLUMNS
@@ -43,12 +44,16 @@ class TrajectoryWriter:
         self.keep_mode: list[np.ndarray] = []
         self.fh = None
         self.rows = 0
+        self.write_s = 0.0  # wall time in write(), kernel loading excluded (the run's timing block)
         self._last_bin = -math.inf
         self._last_mbin = -math.inf
         # the metrics copy: metrics_rate_hz inside the outage windows (+-5 s), 1 Hz elsewhere
         self.windows = [(a - 5.0, b + 5.0) for a, b in (windows or [])]
         self._last_slow = -math.inf
-        if out_dir is not None:
+        self._parquet: Any = None
+        if out_dir is not None and getattr(cfg.output, "format", "csv") == "parquet":
+            self._parquet = _ParquetTrajectory(out_dir / "trajectory.parquet")
+        elif out_dir is not None:
             self.fh = open(out_dir / "trajectory.csv", "wb")
             self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
 
@@ -58,6 +63,13 @@ class TrajectoryWriter:
         return first_in_bin(t, rate, last)
 
     def write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
+        t0, jit0 = clock(), jit_seconds()
+        try:
+            self._write(t, nav, mode)
+        finally:
+            self.write_s += clock() - t0 - (jit_seconds() - jit0)
+
+    def _write(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
         from fusionkit.nav.attitude import euler_from_quat
 
         if len(t) == 0:
@@ -69,7 +81,7 @@ class TrajectoryWriter:
                 mm &= slow | withheld_mask(t, self.windows)
             self.keep.append(np.column_stack([t[mm], nav[mm]]))
             self.keep_mode.append(mode[mm])
-        if self.fh is None:
+        if self.fh is None and self._parquet is None:
             return
         m, self._last_bin = self._thin(t, self.rate, self._last_bin)
         if not m.any():
@@ -80,10 +92,16 @@ class TrajectoryWriter:
         table = np.column_stack(
             [t[m], np.degrees(sel[:, 0]), np.degrees(sel[:, 1]), sel[:, 2], sel[:, 3:6], rpy[:, :2], yaw]
         )
-        self.fh.write(format_fixed(table, _DECIMALS, mode[m], MODES))
+        if self._parquet is not None:
+            self._parquet.write(table, mode[m])
+        elif self.fh is not None:
+            self.fh.write(format_fixed(table, _DECIMALS, mode[m], MODES))
         self.rows += int(m.sum())
 
     def close(self) -> None:
+        if self._parquet is not None:
+            self._parquet.close()
+            self._parquet = None
         if self.fh is not None:
             self.fh.close()
             self.fh = None
@@ -107,6 +125,37 @@ class TrajectoryWriter:
 #: Decimals of trajectory.csv's numeric columns (t 1 ms, lat/lon 1e-9 deg ~ 0.1 mm, h 1 mm, v 0.1 mm/s,
 #: angles 1e-4 deg), written by the compiled fixed-point formatter (byte-identical to ``'%.*f'``).
 _DECIMALS = (3, 9, 9, 3, 4, 4, 4, 4, 4, 4)
+
+
+class _ParquetTrajectory:
+    """trajectory.parquet (``output.format: parquet``): the trajectory.csv columns, float64 values
+    unrounded, ``mode`` as a dictionary-encoded string; one row group per block written."""
+
+    def __init__(self, path: Path):
+        from fusionkit.errors import InputError
+
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise InputError(
+                "output.format: parquet needs pyarrow, expected it installed (pip install 'fusionkit[fast]')"
+            ) from None
+        self.pa = pa
+        fields = [pa.field(c, pa.float64()) for c in TRAJECTORY_COLUMNS[:-1]]
+        fields.append(pa.field("mode", pa.dictionary(pa.int8(), pa.string())))
+        self.schema = pa.schema(fields)
+        self.modes = pa.array(list(MODES), pa.string())
+        self.writer = pq.ParquetWriter(str(path), self.schema)
+
+    def write(self, table: np.ndarray, mode: np.ndarray) -> None:
+        pa = self.pa
+        cols = [pa.array(table[:, j]) for j in range(table.shape[1])]
+        cols.append(pa.DictionaryArray.from_arrays(pa.array(mode.astype(np.int8)), self.modes))
+        self.writer.write_batch(pa.record_batch(cols, schema=self.schema))
+
+    def close(self) -> None:
+        self.writer.close()
 
 
 class GainStats:
@@ -177,6 +226,8 @@ class RunRecorder:
         self.keep_states = bool(out_dir is not None and cfg.output.states)
         self.keep_gains = bool(out_dir is not None and cfg.output.gains)
         self.states_rows: list[np.ndarray] = []
+        self._states_buf: np.ndarray | None = None
+        self._states_n = 0
         self._states_started = False
 
     def event(self, t: float, kind: str, **info: Any) -> None:
@@ -203,13 +254,29 @@ class RunRecorder:
 
     def state_row(self, t: float, x: np.ndarray, P: np.ndarray) -> None:
         if self.keep_states:
-            sig = np.sqrt(np.clip(np.diag(P), 0, None))
-            self.states_rows.append(np.concatenate(([t], x, sig)))
-            if len(self.states_rows) >= 4096:
+            # into a preallocated block (no per-epoch allocations); the same numbers as
+            # concatenate((t, x, sqrt(clip(diag(P), 0)))), written 4096 rows at a time
+            buf = self._states_buf
+            n = x.shape[0]
+            if buf is None or buf.shape[1] != 1 + 2 * n:
+                self.flush_states()
+                buf = self._states_buf = np.empty((4096, 1 + 2 * n))
+            row = buf[self._states_n]
+            row[0] = t
+            row[1 : n + 1] = x
+            sig = row[n + 1 :]
+            np.maximum(P.diagonal(), 0.0, out=sig)
+            np.sqrt(sig, out=sig)
+            self._states_n += 1
+            if self._states_n == buf.shape[0]:
                 self.flush_states()
 
     def flush_states(self) -> None:
         """Append the buffered rows of states.csv (written in blocks, never held whole)."""
+        if self._states_n:
+            assert self._states_buf is not None
+            self.states_rows.append(self._states_buf[: self._states_n].copy())
+            self._states_n = 0
         if not self.states_rows or self.out_dir is None:
             return
         path = self.out_dir / "states.csv"
@@ -218,7 +285,7 @@ class RunRecorder:
             if new:
                 names = self.state_names
                 fh.write(",".join(["t", *names, *(f"sigma_{n}" for n in names)]) + "\n")
-            rows = np.array(self.states_rows)
+            rows = np.concatenate(self.states_rows) if len(self.states_rows) > 1 else self.states_rows[0]
             np.savetxt(fh, rows, delimiter=",", fmt=["%.6f"] + ["%.9g"] * (rows.shape[1] - 1))
         self._states_started = True
         self.states_rows = []

@@ -10,6 +10,7 @@ name               files                                                    stre
 ``kfgins``         KF-GINS IMU (increments) and GNSS / reference text         imu, gps, reference
 ``generic_csv``    any delimited text, columns/units/axes declared in config  all five
 ``rosbag``         ROS 1 .bag, ROS 2 bags (sqlite3, mcap); extra ``ros``     imu, gps, odo., mag.
+``parquet``        the native columns in Parquet or Feather (``fast`` extra)  all five
 =================  =======================================================  =====================
 
 Every reader returns :class:`fusionkit.plugin.StreamData` in SI units with the canonical
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 from fusionkit.constants import G0
 from fusionkit.plugin import ComponentSpec, hookimpl
+from fusionkit_builtins.readers.columnar import ColumnarReader
 from fusionkit_builtins.readers.common import TimeScale
 from fusionkit_builtins.readers.fusionkit_csv import CsvParams, FusionkitCsvReader
 from fusionkit_builtins.readers.generic_csv import (
@@ -42,6 +44,7 @@ from fusionkit_builtins.readers.rtklib_imu import RtklibImuParams, RtklibImuRead
 from fusionkit_builtins.readers.rtklib_pos import RtklibPosParams, RtklibPosReader
 
 __all__ = [
+    "ColumnarReader",
     "CsvParams",
     "FusionkitCsvReader",
     "RtklibPosParams",
@@ -120,5 +123,12 @@ def fusionkit_register_components() -> list[ComponentSpec]:
             RosbagParams,
             RosbagReader,
             "ROS 1 .bag / ROS 2 bag (sqlite3, mcap) topics, FLU/ENU -> FRD/NED (extra: ros)",
+        ),
+        ComponentSpec(
+            "reader",
+            "parquet",
+            CsvParams,
+            ColumnarReader,
+            "the native columns in Parquet or Arrow/Feather files (needs pyarrow: the fast extra)",
         ),
     ]
