@@ -568,6 +568,13 @@ def test_missing_topic_lists_the_topics_of_the_bag(small_bag: Path) -> None:
     )
 
 
+def test_topic_not_given_lists_the_topics(small_bag: Path) -> None:
+    assert _error(small_bag, "imu") == (
+        f"{small_bag}: inputs.imu.topic: not given, expected one of: /empty "
+        "(sensor_msgs/msg/MagneticField), /fix (sensor_msgs/msg/NavSatFix), /imu (sensor_msgs/msg/Imu)"
+    )
+
+
 def test_wrong_message_type_says_what_was_found(small_bag: Path) -> None:
     assert _error(small_bag, "gps", topic="/imu") == (
         f"{small_bag}: topic /imu carries sensor_msgs/msg/Imu, expected sensor_msgs/msg/NavSatFix "

@@ -221,7 +221,7 @@ def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]
 class RosbagParams(ImuOptions):
     """Options of ``format: rosbag``."""
 
-    topic: str = Field(description="the topic of this stream (e.g. /imu/data)")
+    topic: str = Field("", description="the topic of this stream (e.g. /imu/data); required")
     velocity_topic: str | None = Field(
         None,
         description="gps: a TwistWithCovarianceStamped or TwistStamped topic with the GNSS velocity "
@@ -319,6 +319,10 @@ class _Bag:
         if not conns:
             have = sorted({(c.topic, c.msgtype) for c in self.connections})
             listing = ", ".join(f"{t} ({m})" for t, m in have) or "none"
+            if not topic:
+                raise InputError(
+                    f"{self.label}: inputs.{stream}.{key}: not given, expected one of: {listing}"
+                )
             raise InputError(
                 f"{self.label}: inputs.{stream}.{key}: no topic {topic} in the bag; it has: {listing}"
             )
