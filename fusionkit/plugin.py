@@ -154,7 +154,8 @@ class BuildContext:
     """What a factory may use besides its params: the run's facts that concern its component.
 
     Built by the engine for each component; a component of the ``aiding``, ``imu_model``
-    or ``mechanization`` slot gets the facts of the input stream it consumes.
+    or ``mechanization`` slot gets the facts of the input stream it consumes, the ``alignment``
+    those of the ``gps`` stream (its lever arm).
 
     Attributes
     ----------
@@ -441,6 +442,14 @@ class AlignmentResult:
                              ``course_min_speed_mps``; until then, after FINE, the INS
                              follows the fixes (position and velocity reset to each)
     course_min_speed_mps : float   that speed [m/s]
+    vel_std_mps : ndarray (3,) or None   1-sigma of the NED velocity in ``nav`` [m/s]
+                             (None: ``filter.init_vel_std_mps``)
+    pos_std_m : ndarray (3,) or None     1-sigma of the NED position in ``nav`` [m]
+                             (None: the GNSS spec's ``pos_std_m``, else ``filter.init_pos_std_m``)
+    gyro_bias_std_radps : ndarray (3,) or None   1-sigma of the gyro drift left after
+                             ``gyro_bias_b`` [rad/s] (None: the IMU spec's turn-on figures)
+    acc_bias_std_mps2 : ndarray (3,) or None     1-sigma of the accelerometer bias left after
+                             ``acc_bias_b`` [m/s^2] (None: the IMU spec's)
     """
 
     nav: np.ndarray
@@ -451,6 +460,10 @@ class AlignmentResult:
     info: dict[str, Any] = field(default_factory=dict)
     heading_pending: bool = False
     course_min_speed_mps: float = 3.0
+    vel_std_mps: np.ndarray | None = None
+    pos_std_m: np.ndarray | None = None
+    gyro_bias_std_radps: np.ndarray | None = None
+    acc_bias_std_mps2: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -771,10 +784,17 @@ class DampingPolicy(ABC):
 class Alignment(ABC):
     """Initial alignment (the ``alignment`` slot): INIT -> COARSE -> FINE."""
 
+    def bind(self, gps: StreamData | None, mag: StreamData | None) -> None:  # noqa: B027 - optional hook
+        """The GNSS and magnetometer streams the alignment may look at, before :meth:`plan`
+        (withheld epochs removed; ``None`` when absent). The default ignores them; an
+        alignment that plans from the GNSS (a moving start, a choice between methods)
+        keeps them. The same streams are passed again to :meth:`coarse`."""
+
     @abstractmethod
     def plan(self, imu_head: StreamData) -> tuple[float, float]:
         """``(t_coarse_end, t_fine_end)``: the end times [s, on the input time scale] of COARSE
-        and FINE, from the first IMU block (fixed durations, or a stationarity detector)."""
+        and FINE, from the first IMU block (fixed durations, or a stationarity detector).
+        ``t_fine_end <= t_coarse_end``: no FINE (navigation starts after COARSE)."""
 
     @abstractmethod
     def coarse(

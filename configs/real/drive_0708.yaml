@@ -11,8 +11,10 @@
 #     running engine and the road shake the sensor (Allan deviation at idle 8-10x the datasheet's
 #     ARW on x/y; bumps while driving); 300 makes the first fix after each outage consistent
 #     (median NIS ~1) on a validation protocol disjoint from the scored windows.
-#   - alignment: no magnetometer. 10 s levelling + 22 s stationary FINE (the car stands for
-#     ~38 s), heading from the GNSS course once the car moves.
+#   - alignment: auto (it finds the car at rest): no magnetometer, 10 s levelling + 22 s stationary
+#     FINE (the car stands for ~38 s), heading from the GNSS course once the car moves. In motion
+#     (a cut that starts while driving), the velocity from differenced RTK positions (the file's
+#     velocities lag).
 #   - ZUPT at standstill (thresholds from this car's idle vibration), NHC (car, 5 cm/s: NHC NIS ~0.8).
 #   - scoring: the drive_0708 protocol of docs/real-data.md (15 s outages, 30 s of GNSS between), against
 #     the withheld RTK-fixed (Q=1) epochs.
@@ -54,8 +56,14 @@ pipeline:
   mechanization: {name: stancic_dual_rate}
   error_model: {name: stancic15, params: {frame: body}}
   alignment:
-    name: two_stage
-    params: {coarse_s: 10, fine_s: 22, heading: gnss_course}
+    # auto: this drive starts at rest, so two_stage with these params; a cut that starts while
+    # the car moves (drive_0708_moving_*.yaml) aligns in motion (docs/alignment.md)
+    name: auto
+    params:
+      two_stage: {coarse_s: 10, fine_s: 22, heading: gnss_course}
+      # in motion the gyro drift is not calibrated: its sigma is the uncalibrated drift this unit
+      # shows at rest in the first 30 s of the drive (80, -240, -620 deg/h: RMS ~390 deg/h)
+      in_motion: {velocity_from: positions, gyro_bias_std_deg_per_h: 400}
   damping: {name: maneuver_adaptive}
   aiding:
     gps: {name: gps, params: {use_velocity: false, use_file_std: true, std_scale: 3.0, min_std_m: 0.03}}

@@ -86,6 +86,6 @@ def assemble(config: Any, registry: Any, base_dir: Path) -> Assembled:
         build("mechanization", pipe.mechanization, "imu"),
         build("error_model", pipe.error_model),
         build("damping", pipe.damping),
-        build("alignment", pipe.alignment),
+        build("alignment", pipe.alignment, "gps"),  # the GNSS antenna's lever arm (in-motion heading)
         aiding,
     )

@@ -67,6 +67,7 @@ class Initialiser:
         declination_rad: float,
     ) -> Aligned:
         """Gather the COARSE window (it may span several IMU blocks) and run the coarse alignment."""
+        self.alignment.bind(gps, mag)
         t_coarse, t_fine = self.alignment.plan(first)
         head = [first]
         while head[-1].t[-1] < t_coarse:
@@ -94,13 +95,23 @@ class Initialiser:
         pos_std = np.full(3, cfg.filter.init_pos_std_m)
         if spec_gps is not None and np.any(spec_gps.si().pos_std_m > 0):
             pos_std = np.maximum(spec_gps.si().pos_std_m, 0.01)
-        return self.model.initial_covariance(
-            self.noise,
-            pos_std,
-            np.full(3, cfg.filter.init_vel_std_mps),
-            np.asarray(res.att_std_rad, float),
-            nav,
-        )
+        if res.pos_std_m is not None:
+            pos_std = np.asarray(res.pos_std_m, float)
+        vel_std = np.full(3, cfg.filter.init_vel_std_mps)
+        if res.vel_std_mps is not None:
+            vel_std = np.asarray(res.vel_std_mps, float)
+        att_std = np.asarray(res.att_std_rad, float)
+        P = self.model.initial_covariance(self.noise, pos_std, vel_std, att_std, nav)
+        # the alignment's own sensor-error sigmas replace the spec's (an uncalibrated start)
+        for names, std in (
+            (("wdrN", "wdrE", "wdrD"), res.gyro_bias_std_radps),
+            (("BN", "BE", "BD"), res.acc_bias_std_mps2),
+        ):
+            if std is not None and all(n in self.model.state_names for n in names):
+                idx = [self.model.index(n) for n in names]
+                P[np.ix_(idx, idx)] = 0.0
+                P[idx, idx] = np.asarray(std, float) ** 2
+        return P
 
     def heading_from_course(self, nav: np.ndarray, ekf: Ekf, fix: Fix | None, in_fine: bool) -> np.ndarray:
         """With the heading pending: the yaw from the course of ``fix`` once the vehicle is fast

@@ -178,7 +178,7 @@ class Navigator:
         # aiding epochs before navigation starts (inside COARSE) measure no state of the filter:
         # skip them, else each is applied at the COARSE-end state (a moving car's fixes stacked)
         rec.counts["epochs_before_navigation"] = self.sched.skip_until(self.t_last)
-        self.mode = FINE
+        self.mode = FINE if self.t_fine > self.t_last else NAV  # an alignment without FINE (in motion)
         self.control.reset()
         self.asm.mechanization.reset()
         for block in _chain([aligned.rest], (self._compensate(b) for b in blocks)):
