@@ -136,6 +136,14 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
         f"rejected {c['gps_rejected']}, withheld {c['gps_withheld']}); "
         f"{report['runtime_s']:.2f} s, {report['imu_samples_per_s']:.0f} IMU samples/s",
     ]
+    al = report.get("alignment") or {}
+    if al.get("chosen_by") == "auto":
+        why = (
+            f"GNSS speed {al['start_speed_mps']:.1f} m/s at the start"
+            if "start_speed_mps" in al
+            else "IMU spread at the start"
+        )
+        lines.append(f"alignment: {al.get('method')} (auto, {why})")
     metrics = report.get("metrics") or {}
 
     def f(value: Any, digits: int) -> str:
