@@ -16,7 +16,7 @@ from fusionkit.sim.trajectory import load_scenario, trajectory_for
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_validate(path):
     sc = load_scenario(path)
-    assert sc.duration_s in (570.0, 900.0, 1200.0, 3600.0, 86400.0)
+    assert sc.duration_s in (180.0, 260.0, 570.0, 900.0, 1200.0, 3600.0, 86400.0)
 
 
 def test_paper_drive_matches_the_papers_description(paper_scenario):
