@@ -199,6 +199,14 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     ]
     for stream, seconds in (c.get("outside_imu_span_s") or {}).items():
         lines.append(f"warning: inputs.{stream}: {seconds:g} s outside the IMU's time span, not used")
+    al = report.get("alignment") or {}
+    if al.get("chosen_by") == "auto":
+        why = (
+            f"GNSS speed {al['start_speed_mps']:.1f} m/s at the start"
+            if "start_speed_mps" in al
+            else "IMU spread at the start"
+        )
+        lines.append(f"alignment: {al.get('method')} (auto, {why})")
     metrics = report.get("metrics") or {}
 
     def f(value: Any, digits: int) -> str:
