@@ -691,7 +691,8 @@ class AidingSource(ABC):
     ----------
     counts : dict of str to int
         What the source handled (``missing``, ``low_quality``, ``applied``): the run report
-        shows it under ``aiding.<name>``.
+        shows it under ``aiding.<name>``; every key but ``applied`` and ``used`` is also
+        reported as a warning ``aiding.<name>.<key>`` (report.json ``warnings``).
     """
 
     #: The input stream it consumes, or ``""`` for pseudo-measurements (ZUPT, NHC).

@@ -96,6 +96,12 @@ class FilterSettings(BaseModel):
     recovery_rejections: int = Field(
         5, ge=1, description="after this many consecutive rejections of a source, re-open the filter"
     )
+    recovery_bridge_s: float = Field(
+        60.0,
+        gt=0,
+        description="a burst of GNSS fixes that jumped off the track is bridged by the INS (no "
+        "recovery) for at most this long [s]",
+    )
     feedback: Literal["reset", "output"] = Field(
         "reset", description="reset: corrections fed back into the INS; output: INS runs on, output corrected"
     )
@@ -207,11 +213,23 @@ def _stream_union(registry: Registry, stream: str) -> Any:
         reader_streams = getattr(spec.factory, "streams", None)
         if reader_streams is not None and stream not in reader_streams:
             continue
+        extra: dict[str, Any] = {}
+        if stream == "imu":
+            extra["max_gap_s"] = (
+                float,
+                Field(
+                    10.0,
+                    gt=0,
+                    description="longest IMU gap the run bridges (integrated over its length, "
+                    "warned); a longer one stops the run [s]",
+                ),
+            )
         members.append(
             create_model(
                 f"{stream}:{spec.name}",
                 __base__=(StreamCommon, spec.params),
                 format=(Literal[spec.name], Field(description=f"{spec.summary} [{provider.dist}]")),  # type: ignore[arg-type]
+                **extra,
             )
         )
     if not members:

@@ -55,6 +55,7 @@ class DampingController:
         self.rec = rec
         self.iv = [model.index("dVn"), model.index("dVe")]
         self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._fault_since: float | None = None
 
     def reset(self) -> None:
         self.policy.reset()
@@ -100,6 +101,8 @@ class DampingController:
         if (k1 or k2) and dt_e > 0 and mode != FINE:
             K_u, L = self._matrices(k1, k2, nav)
             meas = self._measurement(nav, ctx) if mode == PRED and self.sources else None
+            if meas is not None and not self._consistent(meas, ekf):
+                meas = None  # a faulty wheel speed: this epoch runs undamped
             if meas is not None:
                 # PREDICTION: control from the measured velocity error, u = -K_d (H x + n)
                 code = 2
@@ -115,6 +118,43 @@ class DampingController:
                     u = None
         self.rec.gains(t, k1, k2, code)
         return u
+
+    def _consistent(self, meas: Measurement, ekf: Ekf) -> bool:
+        """The damping signal's innovation test, with the IMU as the referee.
+
+        ``z`` is the INS velocity minus the odometer's; the INS velocity error is known to
+        ``P`` (the IMU's noise, propagated), the odometer's to ``R``. A slip, a spin, or a stuck
+        or zero speed while the INS moves gives, along track (``c``, the axis of ``R``),
+        ``Shock = (c' nu)^2 / (c' S c)`` above the 1-dof gate of ``filter.gate_probability``:
+        the epoch is not damped (the INS alone drifts no more than ``P`` says), the stretch is
+        logged as events ("odometer fault" ... "odometer resumed") and warned. A non-finite
+        ``S`` is a rejection as well."""
+        z, H, R = meas.z, meas.H, meas.R
+        nu = z - H @ ekf.x
+        S = H @ ekf.P @ H.T + R
+        # the test is along the direction the wheel measures (R's principal axis): every wheel
+        # fault is a wrong speed along track, while the cross-track part is the vehicle's
+        # no-sideslip assumption, which a heading error moves (not the odometer's business)
+        evals, evecs = np.linalg.eigh(0.5 * (R + R.T))
+        c = evecs[:, -1]
+        s_along = float(c @ S @ c)
+        shock = float((c @ nu) ** 2 / s_along) if s_along > 0 and math.isfinite(s_along) else math.inf
+        th = ekf.threshold(1)
+        ok = shock <= th
+        if not ok:
+            self.rec.warn(
+                "damping.rejected",
+                1,
+                "damping epochs skipped: the wheel speed disagrees with the INS (slip, spin, stuck)",
+                t=meas.t,
+            )
+            if self._fault_since is None:
+                self._fault_since = meas.t
+                self.rec.event(meas.t, "odometer fault", source=meas.source, shock=shock, threshold=th)
+        elif self._fault_since is not None:
+            self.rec.event(meas.t, "odometer resumed", source=meas.source, since=self._fault_since)
+            self._fault_since = None
+        return ok
 
     def _measurement(self, nav: np.ndarray, ctx: EpochContext) -> Measurement | None:
         """The first damping source with a signal at ``ctx.t``."""

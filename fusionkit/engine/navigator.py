@@ -34,7 +34,10 @@ from fusionkit.io.timescale import check_overlap
 from fusionkit.nav.errormodel import apply_control
 from fusionkit.plugin import NAV_STATE_NAMES, AidingSource, EpochContext, StreamData
 
-__all__ = ["Navigator"]
+__all__ = ["Navigator", "DEFAULT_MAX_GAP_S"]
+
+#: ``inputs.imu.max_gap_s`` when not given (simulated inputs): the longest IMU gap a run bridges [s].
+DEFAULT_MAX_GAP_S = 10.0
 
 
 class Navigator:
@@ -71,11 +74,16 @@ class Navigator:
         self.feedback = cfg.filter.feedback
         nav_idx = np.array([model.index(nm) for nm in NAV_STATE_NAMES])
         self.ekf = Ekf(
-            model.n_states, nav_idx, cfg.filter.gate_probability, cfg.filter.recovery_rejections, rec
+            model.n_states, nav_idx, cfg.filter.gate_probability, cfg.filter.recovery_rejections, rec,
+            recovery_bridge_s=float(getattr(cfg.filter, "recovery_bridge_s", 60.0)),
         )
         self.init = Initialiser(asm.alignment, model, self.noise, rec)
         self._bias: tuple[np.ndarray, np.ndarray] | None = None
         self._buf_theta = np.empty((0, 3))
+        self._nominal_dt: float | None = None
+        self._last_rates = (np.zeros(3), np.array([0.0, 0.0, -G0]))
+        imu_cfg = getattr(cfg.inputs, "imu", None)
+        self.max_gap_s = float(getattr(imu_cfg, "max_gap_s", None) or DEFAULT_MAX_GAP_S)
         self._buf_vel = np.empty((0, 3))
         self.stats = np.zeros(10)
         self.f_b = np.array([0.0, 0.0, -G0])  # level and at rest until the first block says otherwise
@@ -169,6 +177,7 @@ class Navigator:
         self.out.write(pre.t, np.repeat(nav[None, :], len(pre), axis=0), np.full(len(pre), COARSE, np.int8))
         rec.regime_time["COARSE"] = float(pre.t[-1] - pre.t[0])
         rec.counts["imu_samples"] += len(pre)
+        self._alignment_gaps(pre)
         self.ekf.x = np.zeros(self.model.n_states)
         self.ekf.P = self.init.initial_covariance(res, cfg, nav)
         self.nav = nav
@@ -211,14 +220,17 @@ class Navigator:
         if (dt <= 0).any():
             k = int(np.argmin(dt))
             raise InputError(f"{block.source or 'inputs.imu'}: IMU time not increasing at t={t[k]:.6f}")
-        nominal = float(np.median(dt))
-        gaps = dt > 5 * nominal
-        if gaps.any():
-            self.rec.counts["imu_gaps"] += int(gaps.sum())
-            dt = np.where(gaps, nominal, dt)  # bridge a gap with one nominal step; counted
-        self.t_prev_sample = float(t[-1])
+        if n >= 16 or self._nominal_dt is None:
+            self._nominal_dt = float(np.median(dt))
+        gaps = dt > 5 * self._nominal_dt
         gyro = np.ascontiguousarray(block.columns["gyro_radps"], dtype=np.float64)
         acc = np.ascontiguousarray(block.columns["acc_mps2"], dtype=np.float64)
+        gap_at: list[int] = []
+        if gaps.any():
+            gap_at = np.flatnonzero(gaps).tolist()
+            gyro, acc = self._bridge_gaps(block, gap_at, dt, gyro, acc)
+        self.t_prev_sample = float(t[-1])
+        self._last_rates = (gyro[-1].copy(), acc[-1].copy())
         if self._buf_theta.shape[0] < n:
             self._buf_theta = np.empty((n, 3))
             self._buf_vel = np.empty((n, 3))
@@ -230,13 +242,22 @@ class Navigator:
             t_next = sched.next_time(self.t_last, self.mode)
             j = int(np.searchsorted(t, t_next + T_TOL, side="right")) - 1
             if j < i:
+                if gaps[i]:
+                    # the epoch falls inside an IMU gap, where there is no INS state: the aiding
+                    # epochs of the gap are dropped (told), the gap is integrated as one step over
+                    # its length, and the next epoch is at the first sample after it
+                    self._skip_gap_epochs(float(t[i]))
+                    self._propagate(i, i + 1, dt, gyro, acc, out, modes, gap_at)
+                    self._epoch(float(t[i]), float(t[i]))
+                    i += 1
+                    continue
                 # the epoch falls before this sample: process it at the current state
                 self._epoch(t_next, self.t_last)
                 continue
             last = j >= n - 1 and t_next > t[-1] + T_TOL
             if last:
                 j = n - 1
-            self._propagate(i, j + 1, dt, gyro, acc, out, modes)
+            self._propagate(i, j + 1, dt, gyro, acc, out, modes, gap_at)
             if last:
                 break
             self._epoch(t_next, float(t[j]))
@@ -252,8 +273,23 @@ class Navigator:
         acc: np.ndarray,
         out: np.ndarray,
         modes: np.ndarray,
+        gap_at: list[int] | None = None,
     ) -> None:
-        """Mechanize samples ``i0..i1-1`` in one call, with the current sensor-error estimates removed."""
+        """Mechanize samples ``i0..i1-1`` in one call, with the current sensor-error estimates removed.
+
+        At a gap sample (index in ``gap_at``) the mechanization is restarted (its coning and
+        sculling history belongs to samples before the gap), so the range is split there."""
+        if gap_at:
+            cuts = [g for g in gap_at if i0 <= g < i1]
+            if cuts:
+                a = i0
+                for g in cuts:
+                    if g > a:
+                        self._propagate(i0=a, i1=g, dt=dt, gyro=gyro, acc=acc, out=out, modes=modes)
+                    self.asm.mechanization.reset()
+                    a = g
+                self._propagate(i0=a, i1=i1, dt=dt, gyro=gyro, acc=acc, out=out, modes=modes)
+                return
         k = i1 - i0
         if self._bias is None:  # the sensor-error estimate changes only at an update
             gb, ab = self.k.sensor_errors(self.nav, self.ekf.x)
@@ -272,6 +308,73 @@ class Navigator:
                     out[r] = correct(out[r], x)
         modes[i0:i1] = self.mode
         self.omega_last = gyro[i1 - 1]
+
+    def _bridge_gaps(
+        self, block: StreamData, gap_at: list[int], dt: np.ndarray, gyro: np.ndarray, acc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """IMU gaps (an interval > 5 nominal): integrated over their true length, with the mean
+        of the rates before and after the gap, or an error above ``inputs.imu.max_gap_s``."""
+        t = block.t
+        src = block.source or "inputs.imu"
+        longest = max(gap_at, key=lambda g: dt[g])
+        if dt[longest] > self.max_gap_s:
+            raise InputError(
+                f"{src}: IMU gap of {dt[longest]:.3f} s before t={t[longest]:.6f} is longer than "
+                f"inputs.imu.max_gap_s = {self.max_gap_s:g} s (the INS cannot bridge it)"
+            )
+        gyro = gyro.copy()
+        acc = acc.copy()
+        for g in gap_at:
+            g_prev, a_prev = (gyro[g - 1], acc[g - 1]) if g > 0 else self._last_rates
+            gyro[g] = 0.5 * (gyro[g] + g_prev)
+            acc[g] = 0.5 * (acc[g] + a_prev)
+            self.rec.warn(
+                "imu.gap",
+                1,
+                "IMU gaps > 5 samples integrated over their length (mean rate, mechanization restarted)",
+                t=float(t[g]),
+            )
+        c = self.rec.counts
+        c["imu_gaps"] += len(gap_at)
+        c["imu_gap_s"] = round(c.get("imu_gap_s", 0.0) + float(dt[gap_at].sum()), 6)
+        c["imu_gap_max_s"] = round(max(c.get("imu_gap_max_s", 0.0), float(dt[longest])), 6)
+        return gyro, acc
+
+    def _alignment_gaps(self, pre: StreamData) -> None:
+        """IMU gaps inside INIT/COARSE: the alignment averages what it has (the vehicle is at
+        rest, no motion is lost), so they are only told, or stop the run above ``max_gap_s``."""
+        if len(pre) and "gyro_radps" in pre.columns:
+            self._last_rates = (pre.columns["gyro_radps"][-1].copy(), pre.columns["acc_mps2"][-1].copy())
+        if len(pre) < 3:
+            return
+        dt = np.diff(pre.t)
+        self._nominal_dt = nominal = float(np.median(dt))
+        big = np.flatnonzero(dt > 5 * nominal)
+        if len(big) == 0:
+            return
+        k = int(big[np.argmax(dt[big])])
+        if dt[k] > self.max_gap_s:
+            raise InputError(
+                f"{pre.source or 'inputs.imu'}: IMU gap of {dt[k]:.3f} s before t={pre.t[k + 1]:.6f} "
+                f"is longer than inputs.imu.max_gap_s = {self.max_gap_s:g} s"
+            )
+        self.rec.counts["imu_gaps"] += len(big)
+        for g in big:
+            self.rec.warn("imu.gap_alignment", 1, "IMU gaps in the coarse alignment (at rest: averaged over)",
+                          t=float(pre.t[g + 1]))
+
+    def _skip_gap_epochs(self, t_after: float) -> None:
+        """Drop the aiding epochs inside an IMU gap that ends at ``t_after`` (told as a warning)."""
+        sched = self.sched
+        p0 = sched.ptr
+        sched.skip_until(t_after)
+        if sched.ptr > p0:
+            self.rec.warn(
+                "imu.gap_aiding_epochs",
+                sched.ptr - p0,
+                "aiding epochs inside IMU gaps not used (no INS state there)",
+                t=t_after,
+            )
 
     # -- one filter epoch --
     def _epoch(self, t_epoch: float, t_state: float) -> None:
@@ -323,7 +426,7 @@ class Navigator:
                 meas = src.measure(k, self.nav, model, ctx)
             if meas is None:
                 continue
-            applied, rejected = ekf.update(meas, key, True)
+            applied, rejected = ekf.update(meas, key, True, src.fix(k) if is_gnss else None)
             self._bias = None
             if is_gnss:
                 if rejected:

@@ -23,7 +23,11 @@ from fusionkit.io.csvio import TRAJECTORY_COLUMNS
 from fusionkit.io.jsonio import jsonable
 from fusionkit.io.textout import format_fixed
 
-__all__ = ["TrajectoryWriter", "GainStats", "RunRecorder", "write_run_dir"]
+__all__ = ["TrajectoryWriter", "GainStats", "RunRecorder", "write_run_dir", "AIDING_COUNTS_NOT_WARNINGS"]
+
+#: Keys of an aiding source's ``counts`` that are tallies, not problems; every other key is
+#: reported as a warning ``aiding.<source>.<key>`` (docs/robustness.md).
+AIDING_COUNTS_NOT_WARNINGS = frozenset({"applied", "used"})
 
 
 class TrajectoryWriter:
@@ -178,6 +182,27 @@ class RunRecorder:
         self.keep_gains = bool(out_dir is not None and cfg.output.gains)
         self.states_rows: list[np.ndarray] = []
         self._states_started = False
+        self.warnings: dict[str, dict[str, Any]] = {}
+
+    def warn(self, kind: str, count: int, text: str, **info: Any) -> None:
+        """Record ``count`` occurrences of a handled problem of ``kind`` (report.json ``warnings``).
+
+        Warnings of one ``kind`` add up: the count grows and the first ``text`` and ``info`` are
+        kept, with the times of the first and last occurrence when ``info`` gives ``t``. ``text``
+        says in one line what was done (dropped, bridged, rejected, disabled), for the printed
+        summary. Anything a part of the run handles instead of stopping is told this way.
+        """
+        if count <= 0:
+            return
+        w = self.warnings.get(kind)
+        if w is None:
+            w = self.warnings[kind] = {"kind": kind, "count": 0, "text": text}
+            w.update({k: v for k, v in info.items() if k != "t"})
+            if "t" in info:
+                w["t_first"] = round(float(info["t"]), 6)
+        w["count"] += int(count)
+        if "t" in info:
+            w["t_last"] = round(float(info["t"]), 6)
 
     def event(self, t: float, kind: str, **info: Any) -> None:
         self.events.append({"t": round(float(t), 6), "event": kind, **info})
@@ -223,13 +248,23 @@ class RunRecorder:
         self._states_started = True
         self.states_rows = []
 
+    def warning_list(self) -> list[dict[str, Any]]:
+        """The warnings so far, in the order their kinds first occurred."""
+        return [dict(w) for w in self.warnings.values()]
+
     def report(self, aiding: dict[str, Any], alignment: dict[str, Any], P: np.ndarray) -> dict[str, Any]:
         nis = {
             k: {"n": int(n), "mean": total / n, "rms": math.sqrt(squares / n)}
             for k, (n, total, squares) in self.nis.items()
             if n
         }
+        for key, src in aiding.items():
+            for what, n in getattr(src, "counts", {}).items():
+                if what not in AIDING_COUNTS_NOT_WARNINGS:
+                    text = f"{key}: {what.replace('_', ' ')} epochs not used"
+                    self.warn(f"aiding.{key}.{what}", int(n), text)
         return {
+            "warnings": self.warning_list(),
             "counts": dict(self.counts),
             "regime_time_s": {k: round(v, 3) for k, v in self.regime_time.items()},
             "nis": nis,

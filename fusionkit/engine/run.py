@@ -19,7 +19,7 @@ from fusionkit.engine.navigator import Navigator
 from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter, write_run_dir
 from fusionkit.plugin import StreamData
 
-__all__ = ["run_config", "run_data", "run_loaded", "summary_lines", "outage_windows"]
+__all__ = ["run_config", "run_data", "run_loaded", "summary_lines", "warning_lines", "outage_windows"]
 
 
 def outage_windows(cfg: Any, inputs: Inputs) -> list[tuple[float, float]]:
@@ -86,12 +86,21 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     report["outages"] = [list(w) for w in windows]
     for stream, c in inputs.counts.items():
         report["counts"][f"{stream}_reader"] = c
+        for what, n in c.items():
+            if isinstance(n, int | float) and n:
+                rec.warn(f"reader.{stream}.{what}", int(n), f"inputs.{stream}: {what.replace('_', ' ')} rows")
     report["simulation_events"] = len(inputs.events)
     ref = _reference_dict(inputs.streams.get("reference"), inputs.streams.get("gps"), windows)
     if ref is not None:
         from fusionkit.eval.metrics import evaluate
 
         report["metrics"] = evaluate(out.trajectory(), ref, windows)
+        rec.warn(
+            "metrics.dropped_epochs",
+            int(report["metrics"].get("dropped_epochs", 0)),
+            "reference epochs not scored (no estimate there, or NaN)",
+        )
+    report["warnings"] = rec.warning_list()
     report["runtime_s"] = round(time.perf_counter() - t0, 3)
     report["imu_samples_per_s"] = round(report["counts"]["imu_samples"] / max(report["runtime_s"], 1e-9))
     # each plugin's entries under its own name, so that two plugins' keys cannot collide
@@ -154,4 +163,21 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
             f"whole run: horizontal RMS {f(whole.get('rms_h_m'), 2)} m, "
             f"vertical RMS {f(whole.get('rms_v_m'), 2)} m"
         )
+    lines += warning_lines(report.get("warnings") or [])
+    return lines
+
+
+def warning_lines(warnings: list[dict[str, Any]], limit: int = 12) -> list[str]:
+    """The printed "warnings" block of a run summary: one line per kind (report.json ``warnings``)."""
+    if not warnings:
+        return []
+    lines = [f"warnings ({len(warnings)}):"]
+    for w in warnings[:limit]:
+        when = ""
+        if "t_first" in w:
+            a, b = w["t_first"], w.get("t_last", w["t_first"])
+            when = f" at t={a:.3f} s" if a == b else f", t={a:.3f}..{b:.3f} s"
+        lines.append(f"  {w['kind']}: {w['count']} x {w['text']}{when}")
+    if len(warnings) > limit:
+        lines.append(f"  ... and {len(warnings) - limit} more kinds (report.json warnings)")
     return lines

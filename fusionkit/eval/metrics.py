@@ -445,7 +445,9 @@ def evaluate(
     -------
     dict
         JSON-able: ``{"windows": [window_metrics + {"index": i}, ...],
-        "pooled": pooled_metrics, "whole": run_metrics}``; undefined values are ``None``.
+        "pooled": pooled_metrics, "whole": run_metrics, "dropped_epochs": int}``; undefined
+        values are ``None``; ``dropped_epochs`` counts the reference epochs that no metric
+        could use (no estimate there, or a NaN component).
 
     Examples
     --------
@@ -473,6 +475,9 @@ def evaluate(
         "windows": per,
         "pooled": pooled_metrics(err, wins),
         "whole": run_metrics(err, wins, exclude_windows=exclude_windows, nav_modes=nav_modes),
+        # reference epochs with no finite error (outside the estimate's span, or NaN on either
+        # side): left out of every metric above, and told here (the run shows it as a warning)
+        "dropped_epochs": int(np.count_nonzero(~np.isfinite(err["horiz_m"]))),
     }
 
 

@@ -8,7 +8,7 @@ moves the lever arm in the nav frame, ``(I - [phi x]) C_nb l = l_n + [l_n x] phi
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -118,6 +118,12 @@ class GpsParams(Params):
     vel_latency_s: float = Field(
         0.0, description="velocity valid this much before the position (a filtered velocity) [s]"
     )
+    unknown_quality: Literal["reject", "accept"] = Field(
+        "reject",
+        description="a fix whose sats or PDOP is NaN while the stream gives them elsewhere: "
+        "reject (counted as unknown_quality) or accept; a column the format never carries "
+        "(all NaN) is not gated",
+    )
 
 
 class Gps(AidingSource):
@@ -164,16 +170,26 @@ class Gps(AidingSource):
             self.vel = np.column_stack(
                 [np.interp(tv, data.t, self.vel[:, i], right=np.nan) for i in range(3)]
             )
-        sats = c.get("sats", np.full(n, 99.0))
-        pdop = c.get("pdop", np.full(n, 1.0))
         ok = np.isfinite(self.lat) & np.isfinite(self.lon) & np.isfinite(self.h)
-        self.low_quality = ~(
-            (np.nan_to_num(sats, nan=99.0) >= self.min_sats) & (np.nan_to_num(pdop, nan=1.0) <= self.max_pdop)
-        )
+        self.low_quality = np.zeros(n, bool)
+        self.unknown_quality = np.zeros(n, bool)
+        for name, good in (("sats", lambda v: v >= self.min_sats), ("pdop", lambda v: v <= self.max_pdop)):
+            v = c.get(name)
+            if v is None:
+                continue
+            known = np.isfinite(v)
+            if not known.any():
+                continue  # the format does not carry it (RTKLIB's PDOP): not gated
+            with np.errstate(invalid="ignore"):
+                self.low_quality |= known & ~good(v)
+            if self.p.unknown_quality == "reject":
+                self.unknown_quality |= ~known
+        self.unknown_quality &= ok & ~self.low_quality
         if self.p.max_quality is not None and "quality" in c:
             q = c["quality"]
             self.low_quality |= q > self.p.max_quality  # 0 = unknown quality (native files): kept
         self.low_quality &= ok
+        self.low_quality |= self.unknown_quality
         self.missing = ~ok
         pos_std = np.broadcast_to(self.pos_std, (n, 3)).copy()
         vel_std = np.broadcast_to(self.vel_std, (n, 3)).copy()
@@ -216,7 +232,7 @@ class Gps(AidingSource):
             count(self.counts, "missing")
             return None
         if self.low_quality[k]:
-            count(self.counts, "low_quality")
+            count(self.counts, "unknown_quality" if self.unknown_quality[k] else "low_quality")
             return None
         iv = self._nav_index(model)
         z, H, R = gps_measurement(

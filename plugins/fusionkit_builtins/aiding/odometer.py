@@ -14,6 +14,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from pydantic import Field
 
+from fusionkit.constants import G0
 from fusionkit.plugin import (
     AidingSource,
     BuildContext,
@@ -40,6 +41,12 @@ class OdometerParams(Params):
     nhc_std_mps: float = Field(0.1, gt=0)
     rate_hz: float = Field(1.0, gt=0, description="use the odometer at most this often [Hz]")
     min_speed_mps: float = Field(0.0, ge=0)
+    max_age_s: float = Field(
+        2.0,
+        gt=0,
+        description="role=damping: a speed older than this at the epoch (an odometer gap) gives no "
+        "damping signal; counted as 'stale' and warned [s]",
+    )
 
 
 class Odometer(AidingSource):
@@ -56,6 +63,7 @@ class Odometer(AidingSource):
         self.scale_std = float(spec.si().scale_error) if spec is not None else 0.0
         self.counts: dict[str, int] = {}
         self.t = np.zeros(0)
+        self.t_known = np.zeros(0)
         self.speed = np.zeros(0)
         self._nav_index = NavIndex()
 
@@ -69,24 +77,37 @@ class Odometer(AidingSource):
             # middle of the bin, not to its end
             k, n, dt = bins(t, self.p.rate_hz)
             if k > 1:
+                # a bin is known only once its last sample has arrived
+                self.t_known = t[k - 1 : n : k].copy()
                 t = bin_mean(t, k, n) - 0.5 * dt
                 s = bin_mean(s, k, n)
                 self.std = self.std / math.sqrt(k)
             else:
+                self.t_known = t.copy()
                 t = t - 0.5 * dt
+        else:
+            self.t_known = t.copy()
         self.t, self.speed = t, s
 
     def epochs(self) -> np.ndarray | None:
         return self.t
 
-    def speed_at(self, t: float) -> float:
-        """Odometer speed interpolated to ``t`` [s] (NaN outside the data or across a gap > 2 s)."""
-        ts = self.t
-        k = int(np.searchsorted(ts, t, side="right"))
-        if k == 0 or k >= len(ts) or ts[k] - ts[k - 1] > 2.0:
+    def speed_at(self, t: float, accel_mps2: float = 0.0) -> float:
+        """The odometer speed at ``t`` [s] from the samples known by then (causal).
+
+        The newest (thinned) sample whose last raw sample is stamped at or before ``t`` is
+        carried forward to ``t`` with the along-track acceleration ``accel_mps2`` (from the
+        IMU): ``s(t) = s_k + a (t - t_k)``, where ``t_k`` is the middle of the sample's interval.
+        NaN before the first sample, for a NaN sample, or when that sample is older than
+        ``max_age_s`` (a gap: no damping signal)."""
+        k = int(np.searchsorted(self.t_known, t + 1e-9, side="right")) - 1
+        if k < 0:
             return math.nan
-        a = (t - ts[k - 1]) / (ts[k] - ts[k - 1])
-        return float((1.0 - a) * self.speed[k - 1] + a * self.speed[k])
+        age = t - float(self.t[k])
+        if age > self.p.max_age_s:
+            count(self.counts, "stale")
+            return math.nan
+        return float(self.speed[k]) + accel_mps2 * age
 
     def damping_measurement(
         self, nav: np.ndarray, model: ErrorModel, ctx: EpochContext
@@ -94,15 +115,21 @@ class Odometer(AidingSource):
         """``z = V_INS - C_nb [s(t), 0, 0]`` (horizontal NED, m/s) at the INS time ``ctx.t``: the
         damping signal of the paper.
 
-        The speed is interpolated to ``t``; a stale sample would read as a velocity error of
-        acceleration x age while the vehicle speeds up or brakes. The measured ``dV`` is
-        ``dV - [v_n x] phi + C_nb [n, 0, 0]'``: the loop couples tilt and heading, and the
-        noise (white + scale factor) lies along body x.
+        The speed is the last one known at ``t``, carried forward by the IMU's along-track
+        acceleration (:meth:`speed_at`): a stale sample alone would read as a velocity error of
+        acceleration x age while the vehicle speeds up or brakes, and a later sample would make
+        the filter non-causal. The engine gates the signal with its own innovation test (a slip,
+        a spin, a stuck or zero speed while the IMU says the vehicle moves gives no damping).
+        The measured ``dV`` is ``dV - [v_n x] phi + C_nb [n, 0, 0]'``: the loop couples tilt
+        and heading, and the noise (white + scale factor) lies along body x.
         """
-        s = self.speed_at(ctx.t)
+        dcm_nb = ctx.dcm_nb
+        # along-track acceleration from the IMU (a = f + g, body x), to carry the last known
+        # speed forward to the epoch without waiting for a later sample
+        accel = float(ctx.f_b[0]) + G0 * float(dcm_nb[2, 0])
+        s = self.speed_at(ctx.t, accel)
         if not math.isfinite(s):
             return None
-        dcm_nb = ctx.dcm_nb
         dv = nav[3:6] - dcm_nb[:, 0] * s
         speed = math.hypot(nav[3], nav[4])
         var = float(self.std) ** 2 + (float(self.scale_std) * speed) ** 2
