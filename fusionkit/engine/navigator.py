@@ -317,9 +317,10 @@ class Navigator:
         t = block.t
         src = block.source or "inputs.imu"
         longest = max(gap_at, key=lambda g: dt[g])
-        if dt[longest] > self.max_gap_s:
+        missing = float(dt[longest]) - self._nominal_dt  # the last sample covers its own interval
+        if missing > self.max_gap_s:
             raise InputError(
-                f"{src}: IMU gap of {dt[longest]:.3f} s before t={t[longest]:.6f} is longer than "
+                f"{src}: IMU gap of {missing:.3f} s before t={t[longest]:.6f} is longer than "
                 f"inputs.imu.max_gap_s = {self.max_gap_s:g} s (the INS cannot bridge it)"
             )
         gyro = gyro.copy()
@@ -336,8 +337,9 @@ class Navigator:
             )
         c = self.rec.counts
         c["imu_gaps"] += len(gap_at)
-        c["imu_gap_s"] = round(c.get("imu_gap_s", 0.0) + float(dt[gap_at].sum()), 6)
-        c["imu_gap_max_s"] = round(max(c.get("imu_gap_max_s", 0.0), float(dt[longest])), 6)
+        lost = float(dt[gap_at].sum()) - len(gap_at) * self._nominal_dt
+        c["imu_gap_s"] = round(c.get("imu_gap_s", 0.0) + lost, 6)
+        c["imu_gap_max_s"] = round(max(c.get("imu_gap_max_s", 0.0), missing), 6)
         return gyro, acc
 
     def _alignment_gaps(self, pre: StreamData) -> None:
@@ -353,9 +355,10 @@ class Navigator:
         if len(big) == 0:
             return
         k = int(big[np.argmax(dt[big])])
-        if dt[k] > self.max_gap_s:
+        if dt[k] - nominal > self.max_gap_s:
             raise InputError(
-                f"{pre.source or 'inputs.imu'}: IMU gap of {dt[k]:.3f} s before t={pre.t[k + 1]:.6f} "
+                f"{pre.source or 'inputs.imu'}: IMU gap of {dt[k] - nominal:.3f} s before "
+                f"t={pre.t[k + 1]:.6f} "
                 f"is longer than inputs.imu.max_gap_s = {self.max_gap_s:g} s"
             )
         self.rec.counts["imu_gaps"] += len(big)
