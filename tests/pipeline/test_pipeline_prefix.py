@@ -21,8 +21,9 @@ import fusionkit.engine.run as pipeline
 
 DURATION_S = 320.0
 OUTAGES = [[285.0, 305.0]]
-#: in NAV between GNSS fixes, inside the outage (PRED, odometer damping), 5 ms after it ends
-PAPER_CUTS = (250.505, 292.37, 305.005)
+#: in NAV between GNSS fixes; inside the outage (PRED, odometer damping) just after an epoch, before
+#: the next odometer sample (a damping that waits for it changes the rows here); 5 ms after the outage
+PAPER_CUTS = (250.505, 292.005, 297.05, 305.005)
 
 
 @pytest.fixture(scope="module")
