@@ -88,7 +88,8 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
         report["counts"][f"{stream}_reader"] = c
         for what, n in c.items():
             if isinstance(n, int | float) and n:
-                rec.warn(f"reader.{stream}.{what}", int(n), f"inputs.{stream}: {what.replace('_', ' ')} rows")
+                text = f"inputs.{stream}: {what.replace('_', ' ')} (reader count)"
+                rec.warn(f"reader.{stream}.{what}", int(n), text)
     report["simulation_events"] = len(inputs.events)
     ref = _reference_dict(inputs.streams.get("reference"), inputs.streams.get("gps"), windows)
     if ref is not None:
