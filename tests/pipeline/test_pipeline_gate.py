@@ -77,23 +77,28 @@ def _jump(tmp: Path, *extra: str) -> tuple[dict, list, dict]:
     return read_report(tmp), read_events(tmp / "events.csv"), errors(read_trajectory(tmp))
 
 
-def test_a_real_jump_triggers_the_recovery_rule_not_a_lockout(tmp_path: Path) -> None:
+def test_a_persistent_jump_is_bridged_as_a_burst_first(tmp_path: Path) -> None:
+    """Fixes 100 m off from 240 s on: they jumped off the track, so the INS bridges them (a burst)
+    for up to filter.recovery_bridge_s (60 s); within this 300 s run there is no recovery."""
     rep, events, e = _jump(tmp_path)
-    n = 5  # filter.recovery_rejections default
-    assert rep["counts"]["gps_rejected"] == n
-    rec = [t for t, ev, _ in events if ev == "gate recovery"]
-    assert rec == [pytest.approx(240.0 + n - 1)]
+    assert not [t for t, ev, _ in events if ev == "gate recovery"]
+    assert [t for t, ev, _ in events if ev == "GNSS burst: no recovery"] == [pytest.approx(240.0)]
+    assert rep["counts"]["gps_rejected"] == 45  # 240 ... 284 s (285 on is the outage)
+    k = (e["t"] > 240.0) & (e["t"] < 284.0)
+    assert np.hypot(e["ned"][k, 0], e["ned"][k, 1]).max() < 3.0  # the INS alone: measured 1.0 m
+    assert {w["kind"] for w in rep["warnings"]} >= {"gnss.burst_rejected"}
+
+
+def test_a_jump_longer_than_recovery_bridge_s_triggers_the_recovery_not_a_lockout(tmp_path: Path) -> None:
+    rep, events, e = _jump(tmp_path, "filter.recovery_bridge_s=10")
+    rec = [(t, d) for t, ev, d in events if ev == "gate recovery"]
+    assert [t for t, _ in rec] == [pytest.approx(250.0)]  # 11 s after the last accepted fix (239 s)
+    assert "burst longer than recovery_bridge_s" in rec[0][1]
+    assert rep["counts"]["gps_rejected"] == 11  # 240 ... 250 s; the last one forced through
     # the filter follows the (now persistent) fixes: 100 m north of the truth, used again
-    k = (e["t"] > 250.0) & (e["t"] < 284.0)
+    k = (e["t"] > 260.0) & (e["t"] < 284.0)
     assert np.abs(e["ned"][k, 0] - 100.0).max() < 5.0
     assert np.abs(e["ned"][k, 1]).max() < 5.0
     assert set(e["mode"][k].tolist()) == {"NAV"}
-    # every fix the clean run uses is used but the n rejected; the n-th is accepted by the recovery
     clean = run(PAPER, None, "inputs.simulate.duration_s=300")
-    assert rep["counts"]["gps_used"] == clean["counts"]["gps_used"] - n + 1
-
-
-def test_recovery_rejections_is_honoured(tmp_path: Path) -> None:
-    rep, events, _ = _jump(tmp_path, "filter.recovery_rejections=3")
-    assert rep["counts"]["gps_rejected"] == 3
-    assert [t for t, ev, _ in events if ev == "gate recovery"] == [pytest.approx(242.0)]
+    assert rep["counts"]["gps_used"] == clean["counts"]["gps_used"] - 11 + 1
