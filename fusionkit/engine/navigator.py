@@ -317,7 +317,8 @@ class Navigator:
         t = block.t
         src = block.source or "inputs.imu"
         longest = max(gap_at, key=lambda g: dt[g])
-        missing = float(dt[longest]) - self._nominal_dt  # the last sample covers its own interval
+        nominal = self._nominal_dt or 0.0
+        missing = float(dt[longest]) - nominal  # the last sample covers its own interval
         if missing > self.max_gap_s:
             raise InputError(
                 f"{src}: IMU gap of {missing:.3f} s before t={t[longest]:.6f} is longer than "
@@ -337,7 +338,7 @@ class Navigator:
             )
         c = self.rec.counts
         c["imu_gaps"] += len(gap_at)
-        lost = float(dt[gap_at].sum()) - len(gap_at) * self._nominal_dt
+        lost = float(dt[gap_at].sum()) - len(gap_at) * nominal
         c["imu_gap_s"] = round(c.get("imu_gap_s", 0.0) + lost, 6)
         c["imu_gap_max_s"] = round(max(c.get("imu_gap_max_s", 0.0), missing), 6)
         return gyro, acc
