@@ -75,7 +75,8 @@ def test_partial_overlap_is_a_counted_warning(drive: Path, tmp_path: Path, capsy
     # GPS 20..220 s against the IMU's 0.01..200 s: 20 s of GPS is never used (the magnetometer's
     # first sample at 0 s, one IMU interval before the IMU's first, is inside its span)
     assert report["counts"]["outside_imu_span_s"] == {"gps": 20.0}
-    assert "warning: inputs.gps: 20 s outside the IMU's time span, not used" in printed
+    assert "inputs.gps: 20 s outside the IMU's time span, not used" in printed
+    assert "inputs.gps.outside_imu_span" in [w["kind"] for w in report["warnings"]]
 
 
 def test_full_overlap_counts_nothing(drive: Path, tmp_path: Path, capsys) -> None:
