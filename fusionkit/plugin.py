@@ -35,6 +35,8 @@ Slots
                   ``(z, H, R)`` or nothing at each of its epochs.
 ``damping``       the control-signal policy of eqs. 7-8, 10: ``(k1, k2)`` per epoch.
 ``alignment``     initial alignment: coarse levelling/azimuth and the fine-stage plan.
+``smoother``      post-processing over the whole run: smoothed error states from the forward
+                  pass's epoch history (:class:`FilterHistory`), e.g. fixed-interval RTS.
 """
 
 from __future__ import annotations
@@ -77,6 +79,10 @@ __all__ = [
     "AidingSource",
     "DampingPolicy",
     "Alignment",
+    "FilterEpochs",
+    "FilterHistory",
+    "SmoothedEpochs",
+    "Smoother",
     "njit",
     "kernels",
 ]
@@ -96,6 +102,7 @@ SLOTS: tuple[str, ...] = (
     "aiding",
     "damping",
     "alignment",
+    "smoother",
 )
 
 #: The input streams fusionkit knows. A plugin adds another by registering a reader whose
@@ -785,3 +792,118 @@ class Alignment(ABC):
         declination_rad: float,
     ) -> AlignmentResult:
         """Levelling, gyro drift calibration and azimuth from the stationary window ``imu``."""
+
+
+@dataclass(frozen=True)
+class FilterEpochs:
+    """A block of consecutive filter epochs of the forward pass, as a smoother reads them.
+
+    Leading axis ``N`` (epochs, in increasing order within the block); ``n`` is the error model's
+    :attr:`ErrorModel.n_states` (augmented states included). The error state ``e`` is that of the
+    forward pass's *nominal* trajectory (``delta = computed - true``); with reset feedback the
+    nominal is corrected after every epoch, so the estimate restarts from zero. Per epoch ``k``:
+
+    ``e_k^- = phi_k e_{k-1} + w_k``, ``w_k ~ N(0, qd_k)`` (the prediction from the previous epoch's
+    final state); the measurement updates give ``(x_post, P_post)``, the estimate of ``e_k^-``;
+    the feedback shifts the nominal by the estimate (a known shift: ``P`` unchanged) and the
+    damping loop maps the error by ``loop`` (``e <- loop e - G n``: a measured control
+    ``u = -K_d z`` spent on the nominal); ``(x_final, P_final)`` is the result, the start of the
+    next prediction (``states.csv``'s row). Rejected and withheld measurements are simply absent.
+
+    Attributes
+    ----------
+    index : (N,) int64       epoch numbers, 0-based over the run
+    t : (N,)                 epoch time [s] (the trajectory row at ``t`` shows the nominal before
+                             the epoch's updates; the rows after it start from the final state)
+    linked : (N,) bool       the prior of epoch ``k`` is ``phi_k`` applied to epoch ``k-1``'s final
+                             state. False at the first epoch and where the engine re-initialised
+                             part of the state inside the epoch (heading from the GNSS course, a
+                             gate recovery): no information may flow backwards across it.
+    phi : (N, n, n)          transition from the previous epoch's final state to this epoch
+    qd : (N, n, n)           its process noise (``phi = I``, ``qd = 0`` for an epoch at the same time)
+    x_post : (N, n), P_post : (N, n, n)   after the epoch's measurement updates (the prior when
+                             nothing was applied)
+    loop : (N, n, n)         the damping loop's map of the error state (identity without one)
+    x_final : (N, n), P_final : (N, n, n) after feedback and damping
+    """
+
+    index: np.ndarray
+    t: np.ndarray
+    linked: np.ndarray
+    phi: np.ndarray
+    qd: np.ndarray
+    x_post: np.ndarray
+    P_post: np.ndarray
+    loop: np.ndarray
+    x_final: np.ndarray
+    P_final: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+class FilterHistory(ABC):
+    """The forward pass's epochs, held on disk by the engine (constant memory, any run length).
+
+    A smoother reads it in blocks (:meth:`blocks`, forwards or backwards); the blocks are
+    :class:`FilterEpochs`.
+
+    Attributes
+    ----------
+    n_epochs : int          number of filter epochs
+    n_states : int          the error model's ``n_states``
+    state_names : tuple     the error model's ``state_names``
+    """
+
+    n_epochs: int
+    n_states: int
+    state_names: tuple[str, ...]
+
+    @abstractmethod
+    def blocks(self, reverse: bool = False, size: int = 4096) -> Iterator[FilterEpochs]:
+        """Consecutive blocks of at most ``size`` epochs: from the first epoch on, or, with
+        ``reverse``, from the last epoch back (each block still in increasing order)."""
+
+
+@dataclass(frozen=True)
+class SmoothedEpochs:
+    """A block of smoothed epochs, as a smoother yields them (any block order; ``index`` says which).
+
+    Attributes
+    ----------
+    index : (N,) int64      epoch numbers (of :class:`FilterEpochs`)
+    x_pre : (N, n)          smoothed estimate of ``e_k^-``: the error of the trajectory row at ``t_k``
+                            (the nominal before the epoch's updates)
+    x_final : (N, n)        smoothed estimate of the error of the nominal after the epoch
+    P_final : (N, n, n)     its covariance: the error covariance of the smoothed solution
+    """
+
+    index: np.ndarray
+    x_pre: np.ndarray
+    x_final: np.ndarray
+    P_final: np.ndarray
+
+
+class Smoother(ABC):
+    """Post-processing over the whole run (the ``smoother`` slot): ``pipeline.smoother``.
+
+    After the forward pass the engine hands the smoother the epoch history it recorded
+    (:class:`FilterHistory`); the smoother yields smoothed error states (:class:`SmoothedEpochs`).
+    The engine applies them to the forward trajectory (``trajectory_smoothed.csv``, interpolated
+    between epochs), writes ``states_smoothed.csv`` and scores ``metrics_smoothed``. The forward
+    results are never changed.
+
+    Attributes
+    ----------
+    keep_store : bool       keep the history on disk after the run (``smoother_store/`` in the
+                            run directory); default False: removed
+    """
+
+    keep_store: bool = False
+
+    @abstractmethod
+    def smooth(self, history: FilterHistory) -> Iterator[SmoothedEpochs]:
+        """Yield the smoothed estimate of every epoch of ``history`` (each exactly once).
+
+        Read ``history`` in blocks; do not hold it whole (a 24 h drive has ~350 000 epochs).
+        """

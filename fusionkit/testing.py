@@ -73,6 +73,7 @@ from fusionkit.plugin import (
     Mechanization,
     Params,
     Reader,
+    Smoother,
     StreamData,
 )
 
@@ -102,6 +103,7 @@ SLOT_INTERFACES: dict[str, type] = {
     "aiding": AidingSource,
     "damping": DampingPolicy,
     "alignment": Alignment,
+    "smoother": Smoother,
 }
 
 #: Canonical columns per stream: name -> trailing shape (after the leading N axis).

@@ -273,6 +273,9 @@ def config_model(registry: Registry) -> type[BaseModel]:
             slot_fields[slot] = (union, Field(default_factory=_default_slot(members[default])))
         else:
             slot_fields[slot] = (union, ...)
+    smoother = _slot_union(registry, "smoother")
+    if smoother is not None:  # optional: absent (or `name: none`) means no smoothing
+        slot_fields["smoother"] = (smoother | None, Field(None, description="post-processing smoother"))
     aiding = _slot_union(registry, "aiding")
     if aiding is not None:
         slot_fields["aiding"] = (dict[str, aiding], Field(default_factory=dict))  # type: ignore[valid-type]
@@ -367,7 +370,7 @@ def _check_names(data: dict[str, Any], doc: Document, registry: Registry) -> Non
 
     pipeline = data.get("pipeline")
     if isinstance(pipeline, dict):
-        for slot in ("imu_model", "mechanization", "error_model", "damping", "alignment"):
+        for slot in ("imu_model", "mechanization", "error_model", "damping", "alignment", "smoother"):
             check(slot, ("pipeline", slot), pipeline.get(slot))
         aiding = pipeline.get("aiding")
         if isinstance(aiding, dict):

@@ -15,6 +15,7 @@ from fusionkit.plugin import (
     ErrorModel,
     ImuModel,
     Mechanization,
+    Smoother,
 )
 
 __all__ = ["Assembled", "assemble", "build_context", "declination_deg"]
@@ -33,6 +34,8 @@ class Assembled:
     damping: DampingPolicy
     alignment: Alignment
     aiding: dict[str, AidingSource]
+    #: ``pipeline.smoother`` (None when absent or ``none``)
+    smoother: Smoother | None = None
 
 
 def declination_deg(cfg: Any) -> float:
@@ -78,6 +81,12 @@ def assemble(config: Any, registry: Any, base_dir: Path) -> Assembled:
                 f"{src.stream!r}, but its factory declares {stream!r}; register the class itself "
                 "(or give the factory function a `stream` attribute)"
             )
+    smoother_entry = getattr(pipe, "smoother", None)
+    smoother = (
+        build("smoother", smoother_entry)
+        if smoother_entry is not None and smoother_entry.name != "none"
+        else None
+    )
     return Assembled(
         config,
         registry,
@@ -88,4 +97,5 @@ def assemble(config: Any, registry: Any, base_dir: Path) -> Assembled:
         build("damping", pipe.damping),
         build("alignment", pipe.alignment),
         aiding,
+        smoother,
     )

@@ -55,6 +55,8 @@ class DampingController:
         self.rec = rec
         self.iv = [model.index("dVn"), model.index("dVe")]
         self._cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        #: the last step's damped-loop map of the error state ``A = I - L K_d H dt``, or None
+        self.loop: np.ndarray | None = None
 
     def reset(self) -> None:
         self.policy.reset()
@@ -97,6 +99,7 @@ class DampingController:
         k1, k2 = self.policy.gains(info)
         code = 0
         u = None
+        self.loop = None
         if (k1 or k2) and dt_e > 0 and mode != FINE:
             K_u, L = self._matrices(k1, k2, nav)
             meas = self._measurement(nav, ctx) if mode == PRED and self.sources else None
@@ -106,6 +109,7 @@ class DampingController:
                 ekf.x, ekf.P, u = measured_control(
                     ekf.x, ekf.P, L, K_u[:, self.iv], meas.z, meas.H, meas.R, dt_e
                 )
+                self.loop = np.eye(len(ekf.x)) - (L @ K_u[:, self.iv]) @ meas.H * dt_e
             elif self.feedback == "output":
                 u = -K_u @ ekf.x
                 if u.any():

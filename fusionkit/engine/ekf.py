@@ -47,6 +47,10 @@ class Ekf:
         self.recovery_rejections = recovery_rejections
         self.rec = rec
         self.pending: tuple[np.ndarray, np.ndarray] | None = None
+        #: the prediction the epoch applied (kept for a smoother's history; the reader resets it)
+        self.consumed: tuple[np.ndarray, np.ndarray] | None = None
+        #: gate recoveries so far (each breaks the link a smoother may use)
+        self.recoveries = 0
         self.consecutive_rejects: dict[str, int] = {}
         self._thresholds: dict[int, float] = {}
         self._I = np.eye(n)
@@ -65,7 +69,7 @@ class Ekf:
         """Apply the pending prediction of this epoch (no measurement); False if none was pending."""
         if self.pending is None:
             return False
-        Phi, Qd = self.pending
+        Phi, Qd = self.consumed = self.pending
         self.pending = None
         self.x, self.P, _, _ = epoch_step(
             self.x, self.P, Phi, Qd, self._z0, self._H0, self._R0, math.inf
@@ -83,6 +87,8 @@ class Ekf:
         dim = z.shape[0]
         th = self.threshold(dim)
         Phi, Qd = self.pending if self.pending is not None else (self._I, self._Z)
+        if self.pending is not None:
+            self.consumed = self.pending
         self.pending = None
         z = np.ascontiguousarray(z, dtype=np.float64)
         H = np.ascontiguousarray(H, dtype=np.float64)
@@ -108,6 +114,7 @@ class Ekf:
         # covariance (correlations kept) until the innovation is typical, then accept it.
         nu = z - H @ self.x
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self.nav_idx)
+        self.recoveries += 1
         self.rec.event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha)
         self.x, self.P, shock, ok = epoch_step(
             self.x, self.P, self._I, self._Z, z, H, R, math.inf

@@ -342,6 +342,8 @@ class Navigator:
                 self._bias = None
         if ekf.predict():  # an epoch without measurements still propagates
             self._bias = None
+        if rec.smoothing is not None:  # the smoother's history: the estimate after the updates
+            rec.smoothing.updated(ekf)
         # 3. feedback of the estimate into the INS (reset), or of its sensor part only (output)
         if self.feedback == "reset":
             self.nav, ekf.x, ekf.P = self.k.feedback(self.nav, ekf.x, ekf.P, self.gyro_cal, self.acc_cal)
@@ -368,6 +370,8 @@ class Navigator:
         if u is not None:
             self.nav = apply_control(self.nav, u, dt_e)
             self._bias = None  # the loop moved the estimate
+        if rec.smoothing is not None:  # ... and after feedback and damping
+            rec.smoothing.finished(t_state, ekf, self.control.loop, init.heading_pending)
         if rec.keep_states:
             rec.state_row(t_state, ekf.x, ekf.P)
         if dt_e > 0:

@@ -35,8 +35,11 @@ class TrajectoryWriter:
         cfg: Any,
         metrics_rate_hz: float | None = 10.0,
         windows: list[tuple[float, float]] | None = None,
+        name: str = "trajectory.csv",
     ):
         self.out_dir = out_dir
+        #: called with every block of rows before thinning (the smoother's store), or None
+        self.tap: Any = None
         self.rate = cfg.output.rate_hz
         self.metrics_rate = metrics_rate_hz
         self.keep: list[np.ndarray] = []
@@ -49,7 +52,7 @@ class TrajectoryWriter:
         self.windows = [(a - 5.0, b + 5.0) for a, b in (windows or [])]
         self._last_slow = -math.inf
         if out_dir is not None:
-            self.fh = open(out_dir / "trajectory.csv", "wb")
+            self.fh = open(out_dir / name, "wb")
             self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
 
     def _thin(self, t: np.ndarray, rate: float | None, last: float) -> tuple[np.ndarray, float]:
@@ -62,6 +65,8 @@ class TrajectoryWriter:
 
         if len(t) == 0:
             return
+        if self.tap is not None:
+            self.tap(t, nav, mode)
         if self.metrics_rate is not None:
             mm, self._last_mbin = self._thin(t, self.metrics_rate, self._last_mbin)
             slow, self._last_slow = self._thin(t, min(1.0, self.metrics_rate), self._last_slow)
@@ -178,6 +183,8 @@ class RunRecorder:
         self.keep_gains = bool(out_dir is not None and cfg.output.gains)
         self.states_rows: list[np.ndarray] = []
         self._states_started = False
+        #: the smoother's epoch store (engine.smoothing.EpochStore) when pipeline.smoother is set
+        self.smoothing: Any = None
 
     def event(self, t: float, kind: str, **info: Any) -> None:
         self.events.append({"t": round(float(t), 6), "event": kind, **info})

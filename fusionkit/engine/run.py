@@ -17,6 +17,7 @@ from fusionkit.engine.assembly import assemble
 from fusionkit.engine.inputs import Inputs, load_inputs, withheld_mask
 from fusionkit.engine.navigator import Navigator
 from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter, write_run_dir
+from fusionkit.engine.smoothing import start as start_smoothing
 from fusionkit.plugin import StreamData
 
 __all__ = ["run_config", "run_data", "run_loaded", "summary_lines", "outage_windows"]
@@ -79,8 +80,15 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
     scored = inputs.streams.get("reference") is not None or bool(windows)
     out = TrajectoryWriter(out_dir, cfg, metrics_rate_hz=10.0 if scored else None, windows=windows)
     rec = RunRecorder(out_dir, cfg, asm.error_model.state_names)
+    smoothing = start_smoothing(asm, out_dir)
+    if smoothing is not None:
+        smoothing.attach(out, rec)
     try:
         report = Navigator(asm, inputs, windows, out, rec).run()
+    except BaseException:
+        if smoothing is not None:
+            smoothing.cleanup()
+        raise
     finally:
         out.close()
     report["outages"] = [list(w) for w in windows]
@@ -92,6 +100,16 @@ def run_loaded(loaded: Any, out_dir: Path | None, argv: list[str] | None = None)
         from fusionkit.eval.metrics import evaluate
 
         report["metrics"] = evaluate(out.trajectory(), ref, windows)
+    if smoothing is not None:
+        try:
+            smoothed = smoothing.run(cfg, windows, asm.error_model.state_names, out.metrics_rate)
+            if ref is not None:
+                from fusionkit.eval.metrics import evaluate
+
+                report["metrics_smoothed"] = evaluate(smoothed.trajectory(), ref, windows)
+        finally:
+            smoothing.cleanup()
+        report["smoother"] = {**smoothing.info, "name": cfg.pipeline.smoother.name}
     report["runtime_s"] = round(time.perf_counter() - t0, 3)
     report["imu_samples_per_s"] = round(report["counts"]["imu_samples"] / max(report["runtime_s"], 1e-9))
     # each plugin's entries under its own name, so that two plugins' keys cannot collide
