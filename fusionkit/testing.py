@@ -45,6 +45,7 @@ or import the fixtures you use into any ``conftest.py``::
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -66,6 +67,8 @@ from fusionkit.plugin import (
     EpochInfo,
     ErrorModel,
     ErrorModelKernels,
+    FilterEpochs,
+    FilterHistory,
     Fix,
     ImuModel,
     ImuNoise,
@@ -73,6 +76,7 @@ from fusionkit.plugin import (
     Mechanization,
     Params,
     Reader,
+    SmoothedEpochs,
     Smoother,
     StreamData,
 )
@@ -85,6 +89,9 @@ __all__ = [
     "check_error_model",
     "check_damping_policy",
     "check_reader",
+    "check_smoother",
+    "linear_history",
+    "MemoryHistory",
     "nav_state",
     "imu_noise",
     "build_context",
@@ -755,6 +762,166 @@ def check_damping_policy(
             "reset() must forget all state",
         )
     return first
+
+
+# --- smoothers -----------------------------------------------------------------------------------------
+class MemoryHistory(FilterHistory):
+    """A :class:`~fusionkit.plugin.FilterHistory` held in memory (tests; the engine's is on disk).
+
+    Parameters
+    ----------
+    epochs : one :class:`~fusionkit.plugin.FilterEpochs` holding every epoch
+    state_names : names of the states (default ``s0 s1 ...``)
+    """
+
+    def __init__(self, epochs: FilterEpochs, state_names: tuple[str, ...] | None = None):
+        self.all = epochs
+        self.n_epochs = len(epochs)
+        self.n_states = int(epochs.x_post.shape[1])
+        self.state_names = state_names or tuple(f"s{i}" for i in range(self.n_states))
+        self.reads = 0
+
+    def blocks(self, reverse: bool = False, size: int = 4096) -> Iterator[FilterEpochs]:
+        starts = list(range(0, self.n_epochs, size))
+        for a in reversed(starts) if reverse else starts:
+            b = min(a + size, self.n_epochs)
+            self.reads += 1
+            e = self.all
+            yield FilterEpochs(
+                *(np.array(getattr(e, f.name)[a:b]) for f in dataclasses.fields(FilterEpochs))
+            )
+
+
+def linear_history(
+    n: int = 5, epochs: int = 40, seed: int = 0, reset_states: int | None = None, m: int = 2
+) -> tuple[MemoryHistory, dict[str, Any]]:
+    """A random linear-Gaussian forward pass in the engine's form, for smoother tests.
+
+    ``e_k^- = phi_k e_(k-1) + w_k``; at most epochs a measurement ``z = H e^- + v`` (some epochs have
+    none: a gap, or a rejected measurement, which the forward pass simply does not apply); reset
+    feedback of the first ``reset_states`` states (default ``n - 1``: the last state is an
+    augmented state left in the estimate), and at every fifth epoch a damping loop
+    ``e <- A e - G u_noise`` (``A = I - G Hu``). The Kalman filter runs through it all.
+
+    Returns
+    -------
+    history : the forward pass (:class:`MemoryHistory`)
+    model : everything a brute-force solution needs: ``P0``, per epoch ``phi``, ``Q``, ``H``,
+        ``R``, ``z`` (``None`` without a measurement), ``shift`` (what the feedback subtracted),
+        ``A``, ``G``, ``Ru`` (``None`` without a loop)
+    """
+    rng = np.random.default_rng(seed)
+    r = n - 1 if reset_states is None else reset_states
+
+    def spd(k: int, scale: float) -> np.ndarray:
+        M = rng.normal(size=(k, k))
+        return scale * (M @ M.T / k + 0.5 * np.eye(k))
+
+    P0 = spd(n, 1.0)
+    e_true = rng.multivariate_normal(np.zeros(n), P0)
+    x, P = np.zeros(n), P0.copy()
+    rec: dict[str, list[Any]] = {f.name: [] for f in dataclasses.fields(FilterEpochs)}
+    model: dict[str, Any] = {"P0": P0, "phi": [], "Q": [], "H": [], "R": [], "z": [], "shift": [],
+                             "A": [], "G": [], "Ru": []}  # fmt: skip
+    for k in range(epochs):
+        if k == 0:
+            Phi, Q = np.eye(n), np.zeros((n, n))
+        else:
+            Phi = np.eye(n) + 0.15 * rng.normal(size=(n, n))
+            Q = spd(n, 0.05)
+            e_true = Phi @ e_true + rng.multivariate_normal(np.zeros(n), Q)
+            x, P = Phi @ x, Phi @ P @ Phi.T + Q
+        measured = k % 7 != 3 and k % 11 != 5  # gaps, rejections: absent
+        if measured:
+            H = rng.normal(size=(m, n))
+            R = spd(m, 0.3)
+            z = H @ e_true + rng.multivariate_normal(np.zeros(m), R)
+            S = H @ P @ H.T + R
+            K = P @ H.T @ np.linalg.inv(S)
+            x = x + K @ (z - H @ x)
+            IKH = np.eye(n) - K @ H
+            P = IKH @ P @ IKH.T + K @ R @ K.T
+        x_post, P_post = x.copy(), P.copy()
+        shift = np.zeros(n)
+        shift[:r] = x[:r]  # the feedback moves the estimate into the nominal
+        e_true = e_true - shift
+        x = x - shift
+        A: np.ndarray | None = None
+        G: np.ndarray | None = None
+        Ru: np.ndarray | None = None
+        if k % 5 == 4:
+            G = 0.2 * rng.normal(size=(n, 2))
+            Hu = rng.normal(size=(2, n))
+            Ru = spd(2, 0.2)
+            A = np.eye(n) - G @ Hu
+            e_true = A @ e_true - G @ rng.multivariate_normal(np.zeros(2), Ru)
+            x, P = A @ x, A @ P @ A.T + G @ Ru @ G.T
+        for name, val in (
+            ("index", k), ("t", float(k)), ("linked", k > 0), ("phi", Phi), ("qd", Q),
+            ("x_post", x_post), ("P_post", P_post), ("loop", np.eye(n) if A is None else A),
+            ("x_final", x.copy()), ("P_final", P.copy()),
+        ):  # fmt: skip
+            rec[name].append(val)
+        extra: tuple[tuple[str, Any], ...] = (
+            ("phi", Phi), ("Q", Q), ("H", H if measured else None), ("R", R if measured else None),
+            ("z", z if measured else None), ("shift", shift), ("A", A), ("G", G), ("Ru", Ru),
+        )  # fmt: skip
+        for name, val in extra:
+            model[name].append(val)
+    arrays = {name: np.array(v) for name, v in rec.items()}
+    return MemoryHistory(FilterEpochs(**arrays)), model
+
+
+def check_smoother(smoother: Smoother, name: str | None = None) -> list[SmoothedEpochs]:
+    """Run ``smoother`` on :func:`linear_history` (read in blocks of 7 epochs) and check the contract:
+    every epoch yielded exactly once with the shapes of :class:`~fusionkit.plugin.SmoothedEpochs`,
+    finite, symmetric positive-semidefinite covariances, the last epoch equal to the filter's
+    (nothing comes after it), and no smoothed variance above the filtered one.
+
+    Returns
+    -------
+    The blocks it yielded.
+    """
+    who = _label("smoother", smoother, name)
+    if not isinstance(smoother, Smoother):
+        _fail(who, "is not a fusionkit.plugin.Smoother")
+    history, _ = linear_history(n=5, epochs=40, seed=3)
+
+    class Small(MemoryHistory):
+        def blocks(self, reverse: bool = False, size: int = 4096) -> Iterator[FilterEpochs]:
+            return MemoryHistory.blocks(self, reverse, 7)
+
+    hist = Small(history.all)
+    out = list(smoother.smooth(hist))
+    seen = np.zeros(hist.n_epochs, int)
+    n = hist.n_states
+    f = hist.all
+    for blk in out:
+        if not isinstance(blk, SmoothedEpochs):
+            _fail(who, f"smooth() yielded a {type(blk).__name__}, expected fusionkit.plugin.SmoothedEpochs")
+        k = len(blk.index)
+        for what, a, shape in (("x_pre", blk.x_pre, (k, n)), ("x_final", blk.x_final, (k, n)),
+                               ("P_final", blk.P_final, (k, n, n))):  # fmt: skip
+            a = np.asarray(a)
+            if a.shape != shape:
+                _fail(who, f"{what} has shape {a.shape}, expected {shape}")
+            if not np.isfinite(a).all():
+                _fail(who, f"{what} is not finite")
+        for i, j in enumerate(np.asarray(blk.index)):
+            seen[j] += 1
+            Pf = np.asarray(blk.P_final[i])
+            _check_psd(f"{who} at epoch {j}", "P_final", Pf)
+            if np.any(np.diag(Pf) > np.diag(f.P_final[j]) * (1 + 1e-9) + 1e-12):
+                _fail(who, f"smoothed variance above the filtered one at epoch {j}")
+            if j == hist.n_epochs - 1 and not (
+                np.allclose(blk.x_final[i], f.x_final[j], atol=1e-9)
+                and np.allclose(blk.x_pre[i], f.x_post[j], atol=1e-9)
+            ):
+                _fail(who, "at the last epoch the smoothed estimate must equal the filtered one")
+    if np.any(seen != 1):
+        j = int(np.flatnonzero(seen != 1)[0])
+        _fail(who, f"epoch {j} was yielded {seen[j]} times, expected once")
+    return out
 
 
 # --- readers ------------------------------------------------------------------------------------------

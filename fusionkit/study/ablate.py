@@ -1020,17 +1020,19 @@ def _flatten_numbers(obj: Any, prefix: str) -> list[tuple[str, Any]]:
 def _report_rows(report: Mapping[str, Any]) -> list[tuple[Any, Any, Any, str, Any]]:
     """(window, t0, t1, metric, value) rows of one run's report."""
     rows: list[tuple[Any, Any, Any, str, Any]] = []
-    metrics = report.get("metrics") or {}
-    for i, w in enumerate(metrics.get("windows") or []):
-        idx = w.get("index", i)
-        for k, v in w.items():
-            if k in ("index", "t0", "t1"):
-                continue
-            if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
-                rows.append((idx, w.get("t0"), w.get("t1"), k, v))
-    for group, label in (("pooled", "pooled"), ("whole", "all")):
-        for k, v in _flatten_numbers(metrics.get(group) or {}, ""):
-            rows.append((label, None, None, k, v))
+    # the forward metrics, then a smoother's as their own set (metric names prefixed "smoothed.")
+    for key, pre in (("metrics", ""), ("metrics_smoothed", "smoothed.")):
+        metrics = report.get(key) or {}
+        for i, w in enumerate(metrics.get("windows") or []):
+            idx = w.get("index", i)
+            for k, v in w.items():
+                if k in ("index", "t0", "t1"):
+                    continue
+                if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+                    rows.append((idx, w.get("t0"), w.get("t1"), pre + k, v))
+        for group, label in (("pooled", "pooled"), ("whole", "all")):
+            for k, v in _flatten_numbers(metrics.get(group) or {}, ""):
+                rows.append((label, None, None, pre + k, v))
     for k, v in _flatten_numbers(report.get("counts") or {}, "counts"):
         rows.append(("all", None, None, k, v))
     return rows
