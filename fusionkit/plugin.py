@@ -817,9 +817,11 @@ class FilterEpochs:
                              the epoch's updates; the rows after it start from the final state)
     linked : (N,) bool       the prior of epoch ``k`` is ``phi_k`` applied to epoch ``k-1``'s final
                              state. False at the first epoch and where the engine re-initialised
-                             part of the state inside the epoch (heading from the GNSS course, a
-                             gate recovery): no information may flow backwards across it.
-    phi : (N, n, n)          transition from the previous epoch's final state to this epoch
+                             part of the state inside the epoch (the heading from the GNSS course):
+                             no information may flow backwards across it.
+    phi : (N, n, n)          transition from the previous epoch's final state to this epoch (a gate
+                             recovery's widening ``P <- D P D`` is in it: ``phi = D phi_model``,
+                             ``qd = D qd_model D``)
     qd : (N, n, n)           its process noise (``phi = I``, ``qd = 0`` for an epoch at the same time)
     x_post : (N, n), P_post : (N, n, n)   after the epoch's measurement updates (the prior when
                              nothing was applied)

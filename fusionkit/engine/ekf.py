@@ -49,8 +49,9 @@ class Ekf:
         self.pending: tuple[np.ndarray, np.ndarray] | None = None
         #: the prediction the epoch applied (kept for a smoother's history; the reader resets it)
         self.consumed: tuple[np.ndarray, np.ndarray] | None = None
-        #: gate recoveries so far (each breaks the link a smoother may use)
-        self.recoveries = 0
+        #: the recovery's widening of this epoch, ``P <- D P D`` with ``D = diag(widened)`` (for a
+        #: smoother's history; the reader resets it), or None
+        self.widened: np.ndarray | None = None
         self.consecutive_rejects: dict[str, int] = {}
         self._thresholds: dict[int, float] = {}
         self._I = np.eye(n)
@@ -114,7 +115,9 @@ class Ekf:
         # covariance (correlations kept) until the innovation is typical, then accept it.
         nu = z - H @ self.x
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self.nav_idx)
-        self.recoveries += 1
+        d = np.ones(self.n)
+        d[self.nav_idx] = math.sqrt(alpha)
+        self.widened = d if self.widened is None else self.widened * d
         self.rec.event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha)
         self.x, self.P, shock, ok = epoch_step(
             self.x, self.P, self._I, self._Z, z, H, R, math.inf

@@ -77,9 +77,9 @@ class EpochStore(FilterHistory):
         self.n_extra = 0
         self.n_rows = 0
         self._eye = np.eye(n)
+        self._zero = np.zeros((n, n))
         self._P_post = self._eye
         self._heading_pending = True
-        self._recoveries = 0
 
     # -- the forward pass --------------------------------------------------------------------------
     def rows(self, t: np.ndarray, nav: np.ndarray, mode: np.ndarray) -> None:
@@ -99,17 +99,18 @@ class EpochStore(FilterHistory):
         n = self.n_states
         pend = ekf.consumed
         ekf.consumed = None
-        linked = self.n_epochs > 0 and not self._heading_pending and ekf.recoveries == self._recoveries
-        self._recoveries = ekf.recoveries
+        linked = self.n_epochs > 0 and not self._heading_pending
+        widened = ekf.widened  # a gate recovery scaled the prior: e^- <- D e^-, part of the transition
+        ekf.widened = None
         rec[1] = 1.0 if linked else 0.0
         rec[2] = 0.0
         rec[self._o_xp : self._o_xf] = ekf.x
-        if pend is None:
-            rec[self._o_phi : self._o_qd] = self._eye.ravel()
-            rec[self._o_qd : self._o_pp] = 0.0
-        else:
-            rec[self._o_phi : self._o_qd] = np.asarray(pend[0]).ravel()
-            rec[self._o_qd : self._o_pp] = np.asarray(pend[1])[self._iu]
+        phi, qd = (self._eye, self._zero) if pend is None else (np.asarray(pend[0]), np.asarray(pend[1]))
+        if widened is not None:
+            phi = widened[:, None] * phi
+            qd = widened[:, None] * qd * widened[None, :]
+        rec[self._o_phi : self._o_qd] = phi.ravel()
+        rec[self._o_qd : self._o_pp] = qd[self._iu]
         P = ekf.P
         rec[self._o_pp :] = P[self._iu]
         self._P_post = P.copy() if P.shape == (n, n) else P
