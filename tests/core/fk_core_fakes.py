@@ -24,6 +24,7 @@ from fusionkit.plugin import (
     Mechanization,
     Params,
     Reader,
+    Smoother,
     StreamData,
     hookimpl,
 )
@@ -153,6 +154,18 @@ class Src(AidingSource):
         return None
 
 
+class SmootherParams(Params):
+    keep_store: bool = False
+
+
+class Smooth(Smoother):
+    def __init__(self, params: Any, ctx: Any):
+        self.p = params
+
+    def smooth(self, history: Any) -> Any:
+        return iter(())
+
+
 class CorePlugin:
     """Every slot's default component."""
 
@@ -167,6 +180,7 @@ class CorePlugin:
             ComponentSpec("alignment", "two_stage", TwoStageParams, TwoStage, "coarse then fine"),
             ComponentSpec("aiding", "gps", GpsParams, Src, "GPS fix"),
             ComponentSpec("aiding", "odometer", OdoParams, Src, "odometer speed"),
+            ComponentSpec("smoother", "rts", SmootherParams, Smooth, "RTS smoother"),
         ]
 
 
