@@ -148,14 +148,25 @@ class EpochStore(FilterHistory):
                 fh.close()
 
     # -- reading (FilterHistory) -------------------------------------------------------------------
-    def _map(self, name: str, width: int, count: int) -> np.ndarray:
-        if count == 0:
-            return np.zeros((0, width))
-        return np.memmap(self.dir / name, dtype=np.float64, mode="r", shape=(count, width))
+    def _read(self, name: str, width: int, a: int, b: int) -> np.ndarray:
+        """Records ``a..b-1`` of a block file, read (not memory-mapped: mapped pages would count in
+        the process's resident memory as the whole file is swept)."""
+        b = max(a, b)
+        with open(self.dir / name, "rb") as fh:
+            fh.seek(a * width * 8)
+            out = np.fromfile(fh, dtype=np.float64, count=(b - a) * width)
+        return out.reshape(b - a, width)
 
-    def epoch_table(self) -> np.ndarray:
-        """The epoch records, memory-mapped (N, width)."""
-        return self._map("epochs.f64", self.width, self.n_epochs)
+    def epochs(self, a: int, b: int) -> np.ndarray:
+        """Epoch records ``a..b-1`` (b - a, width)."""
+        return self._read("epochs.f64", self.width, a, min(b, self.n_epochs))
+
+    def epoch_columns(self, cols: list[int]) -> np.ndarray:
+        """Columns of every epoch record (N, len(cols)), read in blocks."""
+        out = np.empty((self.n_epochs, len(cols)))
+        for a in range(0, self.n_epochs, 8192):
+            out[a : a + 8192] = self.epochs(a, a + 8192)[:, cols]
+        return out
 
     def _unpack(self, v: np.ndarray) -> np.ndarray:
         n = self.n_states
@@ -166,22 +177,21 @@ class EpochStore(FilterHistory):
 
     def blocks(self, reverse: bool = False, size: int = 2048) -> Iterator[FilterEpochs]:
         n = self.n_states
-        table = self.epoch_table()
-        extra = self._map("extra.f64", self.extra_width, self.n_extra)
-        ex_idx = np.asarray(extra[:, 0]).astype(np.int64) if self.n_extra else np.zeros(0, np.int64)
+        extra = self._read("extra.f64", self.extra_width, 0, self.n_extra)  # damping epochs only
+        ex_idx = extra[:, 0].astype(np.int64)
         starts = list(range(0, self.n_epochs, size))
         if reverse:
             starts.reverse()
         for a in starts:
             b = min(a + size, self.n_epochs)
-            r = np.asarray(table[a:b])
+            r = self.epochs(a, b)
             m = b - a
             P_post = self._unpack(r[:, self._o_pp :])
             loop = np.broadcast_to(self._eye, (m, n, n)).copy()
             P_final = P_post.copy()
             i0, i1 = np.searchsorted(ex_idx, [a, b])
             if i1 > i0:
-                ex = np.asarray(extra[i0:i1])
+                ex = extra[i0:i1]
                 rel = ex_idx[i0:i1] - a
                 loop[rel] = ex[:, 1 : 1 + n * n].reshape(-1, n, n)
                 P_final[rel] = self._unpack(ex[:, 1 + n * n :])
@@ -334,12 +344,11 @@ class SmoothingRun:
         n = self.n
         N = store.n_epochs
         nav_idx = self.nav_idx
-        table = store.epoch_table()
-        t_ep = np.asarray(table[:, 0]).copy() if N else np.zeros(0)
-        linked = np.asarray(table[:, 1]).copy() > 0.5 if N else np.zeros(0, bool)
-        rows = store._map("rows.f64", 12, store.n_rows)
+        cols = store.epoch_columns([0, 1])
+        t_ep = cols[:, 0].copy()
+        linked = cols[:, 1] > 0.5
         for a in range(0, store.n_rows, BLOCK_ROWS):
-            blk = np.asarray(rows[a : a + BLOCK_ROWS])
+            blk = store._read("rows.f64", 12, a, min(a + BLOCK_ROWS, store.n_rows))
             t = blk[:, 0]
             nav = blk[:, 1:11]
             mode = blk[:, 11].astype(np.int8)
@@ -356,7 +365,7 @@ class SmoothingRun:
                 lo, hi = int(ku.min()), int(min(eu.max(), N - 1))
                 r_fin = np.asarray(res[lo : hi + 1, n : 2 * n])[:, nav_idx]
                 r_pre = np.asarray(res[lo : hi + 1, :n])[:, nav_idx]
-                f_fin = np.asarray(table[lo : hi + 1, store._o_xf : store._o_phi])[:, nav_idx]
+                f_fin = store.epochs(lo, hi + 1)[:, store._o_xf : store._o_phi][:, nav_idx]
                 start = r_fin[ku - lo]
                 has_next = (eu < N) & linked[np.minimum(eu, N - 1)]
                 end = start.copy()
@@ -374,12 +383,11 @@ class SmoothingRun:
         error estimate of the forward nominal and the smoothed 1-sigma of every state."""
         store = self.store
         n = self.n
-        table = store.epoch_table()
         with open(self.out_dir / "states_smoothed.csv", "w") as fh:  # type: ignore[operator]
             fh.write(",".join(["t", *names, *(f"sigma_{nm}" for nm in names)]) + "\n")
             for a in range(0, store.n_epochs, 4096):
                 r = np.asarray(res[a : a + 4096])
-                rows = np.column_stack([np.asarray(table[a : a + 4096, 0]), r[:, n:]])
+                rows = np.column_stack([store.epochs(a, a + 4096)[:, 0], r[:, n:]])
                 np.savetxt(fh, rows, delimiter=",", fmt=["%.6f"] + ["%.9g"] * (rows.shape[1] - 1))
 
 
