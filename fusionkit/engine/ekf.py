@@ -51,6 +51,11 @@ class Ekf:
         self.recovery_rejections = recovery_rejections
         self.rec = rec
         self.pending: tuple[np.ndarray, np.ndarray] | None = None
+        #: the prediction the epoch applied (kept for a smoother's history; the reader resets it)
+        self.consumed: tuple[np.ndarray, np.ndarray] | None = None
+        #: the recovery's widening of this epoch, ``P <- D P D`` with ``D = diag(widened)`` (for a
+        #: smoother's history; the reader resets it), or None
+        self.widened: np.ndarray | None = None
         self.consecutive_rejects: dict[str, int] = {}
         self.recovery_bridge_s = recovery_bridge_s
         self.tracks: dict[str, FixTrack] = {}
@@ -72,7 +77,7 @@ class Ekf:
         """Apply the pending prediction of this epoch (no measurement); False if none was pending."""
         if self.pending is None:
             return False
-        Phi, Qd = self.pending
+        Phi, Qd = self.consumed = self.pending
         self.pending = None
         self.x, self.P, _, _ = epoch_step(
             self.x, self.P, Phi, Qd, self._z0, self._H0, self._R0, math.inf
@@ -94,6 +99,8 @@ class Ekf:
         dim = z.shape[0]
         th = self.threshold(dim)
         Phi, Qd = self.pending if self.pending is not None else (self._I, self._Z)
+        if self.pending is not None:
+            self.consumed = self.pending
         self.pending = None
         z = np.ascontiguousarray(z, dtype=np.float64)
         H = np.ascontiguousarray(H, dtype=np.float64)
@@ -144,6 +151,9 @@ class Ekf:
         # covariance (correlations kept) until the innovation is typical, then accept it.
         nu = z - H @ self.x
         self.P, alpha = inflate_to_fit(self.P, H, R, nu, float(dim), states=self.nav_idx)
+        d = np.ones(self.n)
+        d[self.nav_idx] = math.sqrt(alpha)
+        self.widened = d if self.widened is None else self.widened * d
         self.rec.event(meas.t, "gate recovery", source=key, rejections=n_rej, inflation=alpha, reason=reason)
         self.rec.warn("ekf.recovery", 1, "gate recoveries (the filter re-opened to a source)", t=meas.t)
         self.x, self.P, shock, ok = epoch_step(

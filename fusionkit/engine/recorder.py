@@ -40,8 +40,11 @@ class TrajectoryWriter:
         cfg: Any,
         metrics_rate_hz: float | None = 10.0,
         windows: list[tuple[float, float]] | None = None,
+        name: str = "trajectory.csv",
     ):
         self.out_dir = out_dir
+        #: called with every block of rows before thinning (the smoother's store), or None
+        self.tap: Any = None
         self.rate = cfg.output.rate_hz
         self.metrics_rate = metrics_rate_hz
         self.keep: list[np.ndarray] = []
@@ -56,9 +59,9 @@ class TrajectoryWriter:
         self._last_slow = -math.inf
         self._parquet: Any = None
         if out_dir is not None and getattr(cfg.output, "format", "csv") == "parquet":
-            self._parquet = _ParquetTrajectory(out_dir / "trajectory.parquet")
+            self._parquet = _ParquetTrajectory(out_dir / (name.rsplit(".", 1)[0] + ".parquet"))
         elif out_dir is not None:
-            self.fh = open(out_dir / "trajectory.csv", "wb")
+            self.fh = open(out_dir / name, "wb")
             self.fh.write((",".join(TRAJECTORY_COLUMNS) + "\n").encode("ascii"))
 
     def _thin(self, t: np.ndarray, rate: float | None, last: float) -> tuple[np.ndarray, float]:
@@ -78,6 +81,8 @@ class TrajectoryWriter:
 
         if len(t) == 0:
             return
+        if self.tap is not None:
+            self.tap(t, nav, mode)
         if self.metrics_rate is not None:
             mm, self._last_mbin = self._thin(t, self.metrics_rate, self._last_mbin)
             slow, self._last_slow = self._thin(t, min(1.0, self.metrics_rate), self._last_slow)
@@ -234,6 +239,8 @@ class RunRecorder:
         self._states_n = 0
         self._states_started = False
         self.warnings: dict[str, dict[str, Any]] = {}
+        #: the smoother's epoch store (engine.smoothing.EpochStore) when pipeline.smoother is set
+        self.smoothing: Any = None
 
     def warn(self, kind: str, count: int, text: str, **info: Any) -> None:
         """Record ``count`` occurrences of a handled problem of ``kind`` (report.json ``warnings``).

@@ -20,6 +20,7 @@ from fusionkit.engine.assembly import assemble
 from fusionkit.engine.inputs import Inputs, load_inputs, withheld_mask
 from fusionkit.engine.navigator import Navigator
 from fusionkit.engine.recorder import RunRecorder, TrajectoryWriter, write_run_dir
+from fusionkit.engine.smoothing import start as start_smoothing
 from fusionkit.io.jsonio import jsonable
 from fusionkit.plugin import StreamData
 
@@ -98,10 +99,17 @@ def run_loaded(
         t_start = min((a for a, _ in spans), default=math.nan)
         t_end = max((b for _, b in spans), default=math.nan)
         navigator.progress = lambda t: progress.update(t, t_start, t_end)
+    smoothing = start_smoothing(asm, out_dir)
+    if smoothing is not None:
+        smoothing.attach(out, rec)
     jit0 = jit_seconds()
     t_nav = clock()
     try:
         report = navigator.run()
+    except BaseException:
+        if smoothing is not None:
+            smoothing.cleanup()
+        raise
     finally:
         out.close()
         if progress is not None:
@@ -126,6 +134,16 @@ def run_loaded(
             int(report["metrics"].get("dropped_epochs", 0)),
             "reference epochs not scored (no estimate there, or NaN)",
         )
+    if smoothing is not None:
+        try:
+            smoothed = smoothing.run(cfg, windows, asm.error_model.state_names, out.metrics_rate)
+            if ref is not None:
+                from fusionkit.eval.metrics import evaluate
+
+                report["metrics_smoothed"] = evaluate(smoothed.trajectory(), ref, windows)
+        finally:
+            smoothing.cleanup()
+        report["smoother"] = {**smoothing.info, "name": cfg.pipeline.smoother.name}
     report["warnings"] = rec.warning_list()
     report["runtime_s"] = round(time.perf_counter() - t_wall0, 3)
     report["imu_samples_per_s"] = round(report["counts"]["imu_samples"] / max(report["runtime_s"], 1e-9))
