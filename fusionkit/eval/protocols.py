@@ -7,7 +7,8 @@ on the input files' time scale; ``offset_s`` and ``end_margin_s`` are relative
 to the first and last GNSS epoch. Kinds (full reference: ``docs/ablations.md``):
 
 ``explicit``
-    ``{kind: explicit, windows: [[t0, t1], ...]}``.
+    ``{kind: explicit, windows: [[t0, t1], ...], relative_to: first_gnss}``
+    (``relative_to`` optional: the times count from the first GNSS epoch).
 ``periodic``
     ``{kind: periodic, length_s: L, period_s: P | gap_s: G, offset_s | t0_s,
     end_margin_s | t_end_s, count}``: outages of ``L`` seconds starting every ``P``
@@ -22,7 +23,9 @@ to the first and last GNSS epoch. Kinds (full reference: ``docs/ablations.md``):
     [418, 438] s at nearly constant velocity), found from the reference's
     horizontal acceleration and turn rate.
 
-A list of protocols gives the union of their windows.
+A list of protocols gives the union of their windows. ``{name: NAME}`` is one of the
+shipped protocols of :data:`NAMED` (``drive_0708_15s``, ``drive_0708_30s``,
+``drive_0708_validation``).
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ __all__ = [
     "KINDS",
     "DRIVE_0708_15S",
     "DRIVE_0708_30S",
+    "DRIVE_0708_VALIDATION",
+    "NAMED",
     "resolve_outages",
     "explicit_windows",
     "periodic_windows",
@@ -66,12 +71,42 @@ DRIVE_0708_30S: dict[str, Any] = {
     "end_margin_s": 30.0,
 }
 
+#: drive_0708's validation protocol: ten 15 s outages, each inside one of the 30 s GNSS
+#: stretches between the scored 15 s outages (DRIVE_0708_15S), so no validation outage overlaps a
+#: scored one; their places in the stretches vary (2-13 s after its start), so they are not the
+#: scored windows shifted, and 22-37 s of GNSS separate consecutive ones. Times from the first
+#: GNSS epoch. Choose a drive_0708 setting (time offset, noise figures) on this protocol, score it
+#: on DRIVE_0708_15S.
+DRIVE_0708_VALIDATION: dict[str, Any] = {
+    "kind": "explicit",
+    "relative_to": "first_gnss",
+    "windows": [
+        [57.0, 72.0],
+        [109.0, 124.0],
+        [149.0, 164.0],
+        [202.0, 217.0],
+        [241.0, 256.0],
+        [293.0, 308.0],
+        [330.0, 345.0],
+        [381.0, 396.0],
+        [418.0, 433.0],
+        [470.0, 485.0],
+    ],
+}
+
+#: Shipped protocols by name (``outage_protocol: {name: NAME}``).
+NAMED: dict[str, dict[str, Any]] = {
+    "drive_0708_15s": DRIVE_0708_15S,
+    "drive_0708_30s": DRIVE_0708_30S,
+    "drive_0708_validation": DRIVE_0708_VALIDATION,
+}
+
 #: Tolerance on window bounds [s] (floating-point sums of periods).
 _EPS = 1e-9
 
 _COMMON = {"kind", "t0_s", "offset_s", "t_end_s", "end_margin_s", "count", "length_s"}
 _KEYS = {
-    "explicit": {"kind", "windows"},
+    "explicit": {"kind", "windows", "relative_to"},
     "periodic": _COMMON | {"period_s", "gap_s"},
     "by_state": _COMMON
     | {
@@ -399,6 +434,17 @@ def resolve_outages(
         raise InputError(
             f"{where}: expected a mapping with kind: {'|'.join(KINDS)}, found {spec!r}"
         )
+    if "name" in spec and "kind" not in spec:
+        extra = sorted(set(spec) - {"name"})
+        if extra:
+            raise InputError(f"{where}.{extra[0]}: unknown key next to name (a named protocol)")
+        named = NAMED.get(str(spec["name"]))
+        if named is None:
+            raise InputError(
+                f"{where}.name: unknown protocol {spec['name']!r}, expected one of "
+                f"{', '.join(NAMED)}"
+            )
+        return resolve_outages(named, t, reference, where)
     kind = spec.get("kind")
     if kind not in KINDS:
         raise InputError(f"{where}.kind: expected one of {', '.join(KINDS)}, found {kind!r}")
@@ -406,7 +452,15 @@ def resolve_outages(
     if kind == "explicit":
         if "windows" not in spec:
             raise InputError(f"{where}.windows: required, not given")
-        return explicit_windows(spec["windows"], f"{where}.windows")
+        wins = explicit_windows(spec["windows"], f"{where}.windows")
+        rel = spec.get("relative_to")
+        if rel is None:
+            return wins
+        if rel != "first_gnss":
+            raise InputError(f"{where}.relative_to: expected first_gnss, found {rel!r}")
+        if t.size == 0:
+            raise InputError(f"{where}.relative_to: first_gnss, but there are no GNSS epochs")
+        return [(float(t[0]) + a, float(t[0]) + b) for a, b in wins]
 
     length = _num(spec, "length_s", where, ..., positive=True)
     start, end = _bounds(spec, t, where)

@@ -43,6 +43,7 @@ from fusionkit.plugin import ImuNoise
 __all__ = [
     "G0",
     "PRESETS",
+    "REALISTIC_WORLD",
     "Vec3",
     "ImuSpec",
     "GpsSpec",
@@ -180,11 +181,40 @@ class ImuSpec(BaseModel):
     acc_range_mps2: float | None = Field(
         default=None, gt=0, description="saturation |specific force|"
     )
+    # -- installation and environment (simulated truth only; the filter is not told them) --
+    mounting_misalign_deg: Vec3 = Field(
+        default=0.0,
+        description="IMU-to-vehicle mounting misalignment (roll, pitch, yaw of the IMU frame in "
+        "the vehicle frame) [deg]: 1-sigma per axis (random) or the value (fixed)",
+    )
+    vib_acc_mps2: NonNegVec3 = Field(
+        default=0.0,
+        description="vibration on the specific force, 1-sigma per sample at vib_ref_speed_mps "
+        "[m/s^2]; scales with speed, zero at standstill",
+    )
+    vib_gyro_deg_per_s: NonNegVec3 = Field(
+        default=0.0, description="vibration on the angular rate, the same way [deg/s]"
+    )
+    vib_ref_speed_mps: float = Field(
+        default=15.0, gt=0, description="speed at which the vibration figures hold [m/s]"
+    )
+    dropout_rate_per_h: float = Field(
+        default=0.0, ge=0, description="random IMU dropouts (samples lost) per hour"
+    )
+    dropout_duration_s: float = Field(
+        default=0.02, gt=0, description="length of a dropout [s] (samples in it are not written)"
+    )
 
     @model_validator(mode="after")
     def _nonneg_when_random(self) -> ImuSpec:
         if self.error_draw == "random":
-            for name in ("gyro_bias_deg_per_h", "acc_bias_mg", "gyro_scale_ppm", "acc_scale_ppm"):
+            for name in (
+                "gyro_bias_deg_per_h",
+                "acc_bias_mg",
+                "gyro_scale_ppm",
+                "acc_scale_ppm",
+                "mounting_misalign_deg",
+            ):
                 _check_nonneg_named(getattr(self, name), name)
         std = vec3(self.gyro_gm_std_deg_per_h)
         tau = vec3(self.gyro_gm_corr_time_s)
@@ -250,6 +280,11 @@ class GpsSpec(BaseModel):
     pos_corr_time_s: float = Field(
         default=0.0, ge=0, description="position error Gauss-Markov correlation time (0 = white)"
     )
+    pos_white_std_m: NonNegVec3 = Field(
+        default=0.0,
+        description="white receiver noise on top of the pos_std_m process, NED [m] (the filter's "
+        "R uses the total sqrt(pos_std_m^2 + pos_white_std_m^2))",
+    )
     vel_corr_time_s: float = Field(
         default=0.0, ge=0, description="velocity error correlation time (0 = white)"
     )
@@ -294,10 +329,14 @@ class GpsSpec(BaseModel):
     )
 
     def si(self) -> GpsSI:
-        """The noise figures in SI."""
+        """The noise figures in SI (``pos_std_m``: the total 1-sigma, correlated and white)."""
+        pos = vec3(self.pos_std_m)
+        white = vec3(self.pos_white_std_m)
+        if np.any(white > 0):
+            pos = np.sqrt(pos**2 + white**2)
         return GpsSI(
             self.rate_hz,
-            vec3(self.pos_std_m),
+            pos,
             vec3(self.vel_std_mps),
             self.pos_corr_time_s,
             self.vel_corr_time_s,
@@ -341,6 +380,16 @@ class OdometerSpec(BaseModel):
         default=0.2,
         ge=0,
         description="1-sigma of a random slip's speed factor (reported = true * (1 + slip))",
+    )
+    slip_per_mps2: float = Field(
+        default=0.0,
+        description="longitudinal tyre slip per m/s^2 of acceleration along the track "
+        "(reported = true * (1 + slip_per_mps2 * a)); simulated truth only",
+    )
+    lever_arm_m: Vec3 = Field(
+        default=0.0,
+        description="measuring point (the wheel or axle centre) from the IMU, vehicle FRD [m]; "
+        "simulated truth only (a file's odometer states it as inputs.odometer.lever_arm_m)",
     )
 
     @model_validator(mode="after")
@@ -389,6 +438,24 @@ class MagnetometerSpec(BaseModel):
     hard_iron_uT: Vec3 = Field(default=0.0, description="hard-iron offset, body [uT]")
     soft_iron: Matrix3 | None = Field(
         default=None, description="soft-iron matrix (None = identity)"
+    )
+    # -- residual errors the user does not know (simulated truth only, drawn per seed) --
+    hard_iron_std_uT: NonNegVec3 = Field(
+        default=0.0, description="residual hard iron 1-sigma per body axis, drawn per seed [uT]"
+    )
+    soft_iron_std: float = Field(
+        default=0.0,
+        ge=0,
+        description="residual soft iron: 1-sigma of each element of (soft_iron - I), drawn per seed",
+    )
+    declination_error_deg: float = Field(
+        default=0.0,
+        ge=-30,
+        le=30,
+        description="true declination minus declination_deg (the stated one the filter uses) [deg]",
+    )
+    declination_error_std_deg: float = Field(
+        default=0.0, ge=0, description="1-sigma of a further declination error drawn per seed [deg]"
     )
 
     def field_n(self) -> np.ndarray:
@@ -582,6 +649,42 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
 
 PresetName = Literal["paper", "paper_raw", "consumer_mems", "tactical", "yardstick"]
 
+#: ``sensors.world: realistic``: the installation and environment errors of a consumer/automotive
+#: installation that the ``ideal`` world (the "ideal bound") leaves out. They fill only the fields
+#: that neither the config nor its preset sets. Sources of each figure: docs/sensors.md.
+REALISTIC_WORLD: dict[str, dict[str, Any]] = {
+    "imu": {
+        "mounting_misalign_deg": 0.3,  # bracket / installation tolerance, 1-sigma per axis
+        "vib_acc_mps2": 0.05,  # in-band (100 Hz) car-body vibration at 15 m/s
+        "vib_gyro_deg_per_s": 0.03,
+        "vib_ref_speed_mps": 15.0,
+        "dropout_rate_per_h": 30.0,  # a lost pair of samples every two minutes
+        "dropout_duration_s": 0.02,
+    },
+    "gps": {
+        "pos_corr_time_s": 30.0,  # atmosphere / multipath residuals of a code receiver
+        "pos_white_std_m": 0.5,  # code tracking noise
+        "multipath_rate_per_h": 12.0,
+        "multipath_duration_s": 8.0,
+        "multipath_scale": 3.0,
+    },
+    "odometer": {
+        "scale_error_pct": 0.5,  # tyre radius: pressure, load, wear
+        "slip_per_mps2": 0.005,  # longitudinal slip, ~0.5 % per m/s^2 on dry asphalt
+        "slip_rate_per_h": 4.0,  # wheel spin / lock-up events
+        "slip_duration_s": 1.5,
+        "slip_std": 0.05,
+        "lever_arm_m": [-1.3, 0.0, 0.35],  # rear-axle centre behind and below the IMU
+    },
+    "magnetometer": {
+        "hard_iron_std_uT": 1.0,  # residual after an in-vehicle calibration
+        "soft_iron_std": 0.01,
+        "declination_error_std_deg": 0.4,  # global-model declination uncertainty
+    },
+}
+
+WorldName = Literal["ideal", "realistic"]
+
 
 def preset_names() -> list[str]:
     """The names :attr:`SensorsSpec.preset` accepts."""
@@ -601,6 +704,12 @@ class SensorsSpec(BaseModel):
     preset: PresetName | None = Field(
         default=None, description="named sensor set filling omitted fields"
     )
+    world: WorldName = Field(
+        default="ideal",
+        description="ideal: only the figures given (the ideal bound); realistic: also the "
+        "installation and environment errors of REALISTIC_WORLD where neither the config nor "
+        "the preset sets a figure",
+    )
     imu: ImuSpec = Field(default_factory=lambda: ImuSpec())
     gps: GpsSpec = Field(default_factory=lambda: GpsSpec())
     odometer: OdometerSpec = Field(default_factory=lambda: OdometerSpec())
@@ -612,14 +721,25 @@ class SensorsSpec(BaseModel):
         if not isinstance(data, dict):
             return data
         name = data.get("preset")
-        if not isinstance(name, str) or name not in PRESETS:
-            return data  # an unknown name fails the Literal check on `preset`
+        layers: list[dict[str, dict[str, Any]]] = []
+        if data.get("world") == "realistic":
+            layers.append(REALISTIC_WORLD)
+        if isinstance(name, str) and name in PRESETS:
+            layers.append(PRESETS[name])
+        # an unknown preset name fails the Literal check on `preset`
+        if not layers:
+            return data
         out = dict(data)
-        for section, values in PRESETS[name].items():
+        for section in ("imu", "gps", "odometer", "magnetometer"):
+            fill: dict[str, Any] = {}
+            for layer in layers:  # later layers win: world < preset < the config's own fields
+                fill.update(copy.deepcopy(layer.get(section, {})))
+            if not fill:
+                continue
             own = out.get(section)
             if own is None:
-                out[section] = copy.deepcopy(values)
+                out[section] = fill
             elif isinstance(own, dict):
-                out[section] = {**copy.deepcopy(values), **own}
+                out[section] = {**fill, **own}
             # a model instance given programmatically is taken as complete
         return out

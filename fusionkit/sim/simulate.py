@@ -95,10 +95,14 @@ _IMU_TERMS = (
     "rw_g",
     "rw_a",
     "gm_g",
+    "mount",
+    "vib_g",
+    "vib_a",
+    "dropout",
 )
-_GPS_TERMS = ("pos", "vel", "sats", "outlier", "multipath")
+_GPS_TERMS = ("pos", "vel", "sats", "outlier", "multipath", "pos_white")
 _ODO_TERMS = ("scale", "noise", "slip")
-_MAG_TERMS = ("noise",)
+_MAG_TERMS = ("noise", "iron")
 
 #: Native file names per stream.
 FILE_NAMES = {
@@ -247,6 +251,17 @@ class ImuCorruptor:
         )
         self.range_a = spec.acc_range_mps2
         self.saturated = 0
+        # installation and environment (docs/simulator.md, "realistic world")
+        self.mount_rpy = draw("mount", vec3(spec.mounting_misalign_deg, _DEG))
+        self.c_vi: np.ndarray | None = None  # IMU frame -> vehicle frame
+        if np.any(self.mount_rpy != 0.0):
+            self.c_vi = dcm_from_euler(self.mount_rpy)
+        self.vib_g = vec3(spec.vib_gyro_deg_per_s, _DEG)
+        self.vib_a = vec3(spec.vib_acc_mps2)
+        self.vib_on = bool(np.any(self.vib_g > 0) or np.any(self.vib_a > 0))
+        self.dropout_until = -1.0
+        self.dropped = 0
+        self.events: list[dict[str, Any]] = []
 
     def realised(self) -> dict[str, Any]:
         """The drawn constant errors (SI), for scenario.json and tests."""
@@ -258,7 +273,41 @@ class ImuCorruptor:
             "acc_scale": self.scale_a.tolist(),
             "gyro_misalign_rad": self.mis_g.tolist(),
             "acc_misalign_rad": self.mis_a.tolist(),
+            "mounting_rpy_rad": self.mount_rpy.tolist(),
         }
+
+    def to_imu_frame(self, x_v: np.ndarray) -> np.ndarray:
+        """Vehicle-frame vectors (n, 3) in the IMU's (mounting misalignment applied)."""
+        return x_v if self.c_vi is None else x_v @ self.c_vi
+
+    def imu_attitude(self, rpy_v: np.ndarray) -> np.ndarray:
+        """Roll, pitch, yaw (n, 3) of the IMU frame from the vehicle's."""
+        if self.c_vi is None:
+            return rpy_v
+        from fusionkit.nav.attitude import euler_from_dcm
+
+        return np.asarray(euler_from_dcm(dcm_from_euler(rpy_v) @ self.c_vi))
+
+    def dropouts(self, t: np.ndarray) -> np.ndarray:
+        """Keep-mask (n,) of the samples at ``t``: False inside random dropouts."""
+        spec = self.spec
+        n = t.shape[0]
+        keep = np.ones(n, dtype=bool)
+        if spec.dropout_rate_per_h <= 0.0:
+            return keep
+        u = np.asarray(self.rngs["dropout"].random(n))
+        p = spec.dropout_rate_per_h / 3600.0 / spec.rate_hz
+        keep[t <= self.dropout_until] = False  # a dropout running on from the last block
+        for i in np.flatnonzero(u < p).tolist():
+            if t[i] <= self.dropout_until:
+                continue
+            self.dropout_until = float(t[i]) + spec.dropout_duration_s - 0.5 / spec.rate_hz
+            keep[(t >= t[i]) & (t <= self.dropout_until)] = False
+            self.events.append(
+                {"type": "imu_dropout", "t0_s": float(t[i]), "t1_s": self.dropout_until}
+            )
+        self.dropped += int(n - np.count_nonzero(keep))
+        return keep
 
     def _gm(self, n: int, dt: float) -> np.ndarray:
         w = self.rngs["gm_g"].standard_normal((n, 3))
@@ -276,10 +325,20 @@ class ImuCorruptor:
         return out
 
     def apply(
-        self, dt: np.ndarray, gyro: np.ndarray, acc: np.ndarray
+        self,
+        dt: np.ndarray,
+        gyro: np.ndarray,
+        acc: np.ndarray,
+        speed: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """True rates (n, 3) averaged over intervals ``dt`` (n,) -> measured rates (n, 3)."""
+        """True rates (n, 3) averaged over intervals ``dt`` (n,) -> measured rates (n, 3).
+
+        The rates are in the vehicle frame; the mounting misalignment turns them into the
+        IMU's. ``speed`` (n,) [m/s] scales the vibration (none without it)."""
         n = dt.shape[0]
+        if self.c_vi is not None:
+            gyro = self.to_imu_frame(gyro)
+            acc = self.to_imu_frame(acc)
         r = self.rngs
         sdt = np.sqrt(dt)[:, None]
         wg = r["white_g"].standard_normal((n, 3))
@@ -294,6 +353,13 @@ class ImuCorruptor:
         gm = self._gm(n, dtm)
         g = gyro @ self.m_g.T + self.bias_g + gm + rw_g + wg * self.n_g / sdt
         a = acc @ self.m_a.T + self.bias_a + rw_a + wa * self.n_a / sdt
+        if self.vib_on:
+            vg = r["vib_g"].standard_normal((n, 3))
+            va = r["vib_a"].standard_normal((n, 3))
+            if speed is not None:
+                k = (np.abs(speed) / self.spec.vib_ref_speed_mps)[:, None]
+                g = g + vg * self.vib_g * k
+                a = a + va * self.vib_a * k
         if self.range_g is not None:
             self.saturated += int(np.count_nonzero(np.abs(g) > self.range_g))
             g = np.clip(g, -self.range_g, self.range_g)
@@ -346,7 +412,8 @@ class GpsSimulator:
         u_out = np.asarray(r["outlier"].random(n))
         z_out = r["outlier"].standard_normal((n, 3))
         u_mp = np.asarray(r["multipath"].random(n))
-        pos_w = self._noise("pos", n, self.si.pos_std_m, spec.pos_corr_time_s, "pos_state")
+        pos_gm_std = vec3(spec.pos_std_m)
+        pos_w = self._noise("pos", n, pos_gm_std, spec.pos_corr_time_s, "pos_state")
         vel_w = self._noise("vel", n, self.si.vel_std_mps, spec.vel_corr_time_s, "vel_state")
         # satellites: a bounded random walk around the nominal count, one step per minute on average
         sats = np.empty(n, dtype=np.int64)
@@ -393,6 +460,9 @@ class GpsSimulator:
         degraded = ~good & (spec.few_sats == "degraded")
         scale[degraded] *= spec.degraded_noise_scale
         off = pos_w * scale[:, None]
+        white = vec3(spec.pos_white_std_m)
+        if np.any(white > 0):
+            off = off + self.rngs["pos_white"].standard_normal((n, 3)) * white * scale[:, None]
         vel_err = vel_w * scale[:, None]
         for jw in ev.jumps:
             m = (t >= jw.t0_s) & (t <= jw.t1_s)
@@ -467,10 +537,23 @@ class OdometerSimulator:
         self.slip_value = 0.0
         self.resid = np.zeros((2, 1))
         self.events: list[dict[str, Any]] = []
+        self.lever = vec3(spec.lever_arm_m)
+        self.last_speed: float | None = None
+
+    def lever_speed(self, omega_nb_v: np.ndarray) -> np.ndarray:
+        """Along-track speed (n,) the lever arm adds: ``x . (omega x lever)`` [m/s]."""
+        if not np.any(self.lever != 0.0):
+            return np.zeros(omega_nb_v.shape[0])
+        return np.cross(omega_nb_v, self.lever)[:, 0]
 
     def apply(self, t: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """Measured speed (n,) at ``t`` from the true mean speed over each interval."""
         spec = self.spec
+        if spec.slip_per_mps2 != 0.0 and t.shape[0]:
+            prev = speed[0] if self.last_speed is None else self.last_speed
+            acc = np.diff(np.concatenate([[prev], speed])) * spec.rate_hz
+            self.last_speed = float(speed[-1])
+            speed = speed * (1.0 + spec.slip_per_mps2 * acc)
         n = t.shape[0]
         w = self.rngs["noise"].standard_normal(n)
         u = np.asarray(self.rngs["slip"].random(n))
@@ -512,13 +595,32 @@ class MagnetometerSimulator:
         self.spec = spec
         self.si = spec.si()
         self.rngs = rngs
+        self.field_n = self.si.field_n_uT
+        self.hard = self.si.hard_iron_uT
+        self.soft = self.si.soft_iron
+        self.declination_error_deg = spec.declination_error_deg
+        drawn = (
+            np.any(vec3(spec.hard_iron_std_uT) > 0)
+            or spec.soft_iron_std > 0
+            or spec.declination_error_std_deg > 0
+        )
+        if drawn:  # residual errors the user does not know, one draw per seed
+            z = rngs["iron"].standard_normal(13)
+            self.hard = self.hard + z[:3] * vec3(spec.hard_iron_std_uT)
+            self.soft = self.soft + z[3:12].reshape(3, 3) * spec.soft_iron_std
+            self.declination_error_deg += float(z[12]) * spec.declination_error_std_deg
+        if self.declination_error_deg != 0.0:
+            true = spec.model_copy(
+                update={"declination_deg": spec.declination_deg + self.declination_error_deg}
+            )
+            self.field_n = true.field_n()
 
     def apply(self, rpy: np.ndarray) -> np.ndarray:
         """Measured field (n, 3) [uT] for attitudes ``rpy`` (n, 3)."""
         n = rpy.shape[0]
         w = self.rngs["noise"].standard_normal((n, 3))
-        m_b = np.einsum("nji,j->ni", dcm_from_euler(rpy), self.si.field_n_uT)
-        return m_b @ self.si.soft_iron.T + self.si.hard_iron_uT + w * self.si.noise_uT
+        m_b = np.einsum("nji,j->ni", dcm_from_euler(rpy), self.field_n)
+        return m_b @ self.soft.T + self.hard + w * self.si.noise_uT
 
 
 # ---- the drive ---------------------------------------------------------------------------------
@@ -670,19 +772,24 @@ class DriveSimulator:
 
     def events(self) -> list[dict[str, Any]]:
         """Scripted events, realised constant errors, then random events as they occurred."""
-        mag = self.mag.si
         return [
             *self.scripted_events(),
             self.imu.realised(),
             {"type": "odometer_errors", "scale_error": self.odo.scale_error},
             {
                 "type": "magnetometer_model",
-                "field_n_uT": mag.field_n_uT.tolist(),
-                "hard_iron_uT": mag.hard_iron_uT.tolist(),
-                "soft_iron": mag.soft_iron.tolist(),
+                "field_n_uT": self.mag.field_n.tolist(),
+                "hard_iron_uT": self.mag.hard.tolist(),
+                "soft_iron": self.mag.soft.tolist(),
+                **(
+                    {"declination_error_deg": self.mag.declination_error_deg}
+                    if self.mag.declination_error_deg != 0.0
+                    else {}
+                ),
             },
             *self.gps.events,
             *self.odo.events,
+            *self.imu.events,
             *(
                 [{"type": "imu_saturation", "samples": self.imu.saturated}]
                 if self.imu.saturated
@@ -729,10 +836,18 @@ class DriveSimulator:
         t = blk.t[1:]
         w_true = blk.dtheta_b / blk.dt[:, None]
         f_true = blk.dvel_b / blk.dt[:, None]
-        g, a = self.imu.apply(blk.dt, w_true, f_true)
-        imu = StreamData(
-            "imu", t, {"gyro_radps": g, "acc_mps2": a}, source="simulated", meta={"rate_hz": rate}
+        g, a = self.imu.apply(
+            blk.dt, w_true, f_true, blk.speed[1:] if self.imu.vib_on else None
         )
+        t_imu = t
+        if self.sensors.imu.dropout_rate_per_h > 0.0:
+            keep_imu = self.imu.dropouts(t)
+            t_imu, g, a = t[keep_imu], g[keep_imu], a[keep_imu]
+        imu = StreamData(
+            "imu", t_imu, {"gyro_radps": g, "acc_mps2": a}, source="simulated", meta={"rate_hz": rate}
+        )
+        # the reference attitude is the IMU's (what the filter estimates)
+        rpy_imu = self.imu.imu_attitude(blk.rpy)
         # reference rows: t0 only in the first block
         sl = slice(0 if first else 1, None)
         ref = StreamData(
@@ -743,7 +858,7 @@ class DriveSimulator:
                 "lon_rad": blk.lon[sl],
                 "h_m": blk.h[sl],
                 "vel_n_mps": blk.vel_n[sl],
-                "rpy_rad": blk.rpy[sl],
+                "rpy_rad": rpy_imu[sl],
             },
             source="simulated",
         )
@@ -774,14 +889,21 @@ class DriveSimulator:
         dist = csum[idx_end] - csum[idx_end - m]
         span = tsum[idx_end] - tsum[idx_end - m]
         to = ko / rate
+        speed_odo = dist / span
+        if np.any(self.odo.lever != 0.0):
+            # the wheel's speed differs from the IMU's by x . (omega_nb x lever), omega_nb from
+            # the attitude change over each odometer interval (vehicle frame)
+            speed_odo = speed_odo + self.odo.lever_speed(
+                _omega_over(blk.rpy[idx_end - m], blk.rpy[idx_end], span)
+            )
         odo = StreamData(
-            "odometer", to, {"speed_mps": self.odo.apply(to, dist / span)}, source="simulated"
+            "odometer", to, {"speed_mps": self.odo.apply(to, speed_odo)}, source="simulated"
         )
         # magnetometer: instantaneous at multiples of m_mag
         km = np.arange(-(-k_lo // self.m_mag) * self.m_mag, k1 + 1, self.m_mag)
         tm = km / rate
         mag = StreamData(
-            "magnetometer", tm, {"mag_uT": self.mag.apply(blk.rpy[km - blk.k0])}, source="simulated"
+            "magnetometer", tm, {"mag_uT": self.mag.apply(rpy_imu[km - blk.k0])}, source="simulated"
         )
         for name, sd in (
             ("imu", imu),
@@ -792,6 +914,14 @@ class DriveSimulator:
         ):
             self.counts[name] += len(sd)
         return SimBlock(imu, gps, odo, mag, ref)
+
+
+def _omega_over(rpy0: np.ndarray, rpy1: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """Mean body rate (n, 3) [rad/s] that turns attitude ``rpy0`` into ``rpy1`` over ``span``."""
+    from fusionkit.nav.attitude import rotvec_from_dcm
+
+    d = np.einsum("nji,njk->nik", dcm_from_euler(rpy0), dcm_from_euler(rpy1))
+    return np.asarray(rotvec_from_dcm(d)) / span[:, None]
 
 
 def _resolve(

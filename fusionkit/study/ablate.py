@@ -77,7 +77,20 @@ Runner = Callable[..., Mapping[str, Any]]
 RunnerSpec = Runner | str | None
 
 #: Keys of an ablation file.
-ABLATION_KEYS = ("name", "description", "base", "set", "seeds", "variants", "grid", "summary")
+ABLATION_KEYS = (
+    "name",
+    "description",
+    "base",
+    "set",
+    "seeds",
+    "variants",
+    "grid",
+    "summary",
+    "splits",
+    "baseline",
+)
+#: Metrics of the paired-difference table (summary.md), per outage window.
+PAIRED_METRICS = (("max_h_m", "max horiz [m]"), ("rms_h_m", "horiz RMS [m]"))
 #: How many times a broken process pool (a worker died) is restarted before the rest fail.
 MAX_POOL_RESTARTS = 3
 #: Default metric columns of summary.md (all metrics are in results.csv and summary.json).
@@ -114,6 +127,15 @@ class Variant:
     base: Path | None = None  #: a different base config for this variant (default: the ablation's)
 
 
+@dataclass(frozen=True)
+class Split:
+    """One protocol split (``splits.tune``, ``splits.score``): its seeds and its overrides."""
+
+    name: str
+    seeds: tuple[int | None, ...]
+    overrides: tuple[str, ...] = ()
+
+
 @dataclass
 class Ablation:
     """A parsed ablation file."""
@@ -129,6 +151,8 @@ class Ablation:
         default_factory=lambda: list(SUMMARY_WINDOW_METRICS)
     )
     run_metrics: list[tuple[str, str]] = field(default_factory=lambda: list(SUMMARY_RUN_METRICS))
+    splits: list[Split] = field(default_factory=list)  #: empty: one split, the top-level seeds
+    baseline: str | None = None  #: the variant the paired differences are taken against
 
 
 @dataclass
@@ -141,6 +165,7 @@ class Run:
     data: dict[str, Any]
     base_dir: Path
     inputs: dict[str, str]
+    split: str = ""  #: the protocol split ("" without splits)
 
 
 def _yaml_value(v: Any) -> str:
@@ -209,6 +234,11 @@ def _sets(value: Any, where: str) -> list[str]:
 def _seeds(value: Any, where: str) -> list[int | None]:
     if value is None:
         return [None]
+    if isinstance(value, str):  # "1-20": 1 to 20 inclusive
+        a, sep, b = value.partition("-")
+        if not sep or not a.strip().isdigit() or not b.strip().isdigit() or int(b) < int(a):
+            raise InputError(f"{where}: expected 'FIRST-LAST' (inclusive), found {value!r}")
+        return list(range(int(a), int(b) + 1))
     if isinstance(value, bool):
         raise InputError(
             f"{where}: expected a list of integers or {{start, count|stop}}, found {value!r}"
@@ -386,6 +416,16 @@ def load_ablation(path: Path | str, overrides: Iterable[str] = ()) -> Ablation:
             raise InputError(f"{doc.where(('variants',))}: variant label {c.label!r} is used twice")
         seen.add(c.label)
 
+    splits = _splits(data.get("splits"), seeds, doc, data)
+    baseline = data.get("baseline")
+    if baseline is not None:
+        if str(baseline) not in seen:
+            raise InputError(
+                f"{doc.where(('baseline',))}: baseline: {baseline!r} is not a variant label "
+                f"(labels: {', '.join(sorted(seen))})"
+            )
+        baseline = str(baseline)
+
     summ = data.get("summary") or {}
     if not isinstance(summ, Mapping) or set(summ) - {"window_metrics", "run_metrics"}:
         raise InputError(
@@ -405,7 +445,37 @@ def load_ablation(path: Path | str, overrides: Iterable[str] = ()) -> Ablation:
         run_metrics=_metric_cols(
             summ.get("run_metrics"), "summary.run_metrics", SUMMARY_RUN_METRICS
         ),
+        splits=splits,
+        baseline=baseline,
     )
+
+
+def _splits(value: Any, seeds: list[int | None], doc: Any, data: Mapping[str, Any]) -> list[Split]:
+    """``splits: {tune: {seeds, set}, score: {seeds, set}}`` (a split without seeds takes the
+    top-level ``seeds``). Seeds of two simulated splits may not overlap."""
+    if value is None:
+        return []
+    where = f"{doc.where(('splits',))}: splits"
+    if not isinstance(value, Mapping) or not value:
+        raise InputError(f"{where}: expected a mapping {{tune: {{seeds, set}}, score: {{...}}}}")
+    out: list[Split] = []
+    for name, spec in value.items():
+        w = f"{doc.where(('splits', name))}: splits.{name}"
+        if spec is None:
+            spec = {}
+        if not isinstance(spec, Mapping) or set(spec) - {"seeds", "set", "description"}:
+            raise InputError(f"{w}: expected {{seeds, set}}, found {spec!r}")
+        sd = _seeds(spec["seeds"], f"{w}.seeds") if "seeds" in spec else list(seeds)
+        out.append(Split(str(name), tuple(sd), tuple(_sets(spec.get("set"), f"{w}.set"))))
+    for i, a in enumerate(out):
+        for b in out[i + 1 :]:
+            common = sorted(x for x in set(a.seeds) & set(b.seeds) if x is not None)
+            if common and not (a.overrides or b.overrides):
+                raise InputError(
+                    f"{where}: splits {a.name} and {b.name} share seeds {common[:5]} and differ in "
+                    "nothing else: a score split must not reuse the tune split's data"
+                )
+    return out
 
 
 # ============================================================================ hashing and planning
@@ -538,21 +608,24 @@ def plan_runs(
         resolver = resolver_default
     cli = [o for o in overrides if not o.startswith("ablation.")]
     runs: list[Run] = []
-    for var in abl.variants:
-        for seed in abl.seeds:
-            ovr = [*abl.common, *cli, *var.overrides]
-            if seed is not None:
-                ovr.append(f"seed={seed}")
-            try:
-                data, base_dir = resolver(var.base or abl.base, ovr)
-            except InputError as exc:
-                raise InputError(f"{abl.path}: variant {var.label!r}: {exc}") from None
-            if seed is not None:
-                sim = (data.get("inputs") or {}).get("simulate") if isinstance(data, dict) else None
-                if isinstance(sim, dict):
-                    sim["seed"] = seed  # == --set inputs.simulate.seed=N
-            h, files = run_hash(data, Path(base_dir))
-            runs.append(Run(var.label, seed, h, data, Path(base_dir), files))
+    splits = abl.splits or [Split("", tuple(abl.seeds))]
+    for split in splits:
+        for var in abl.variants:
+            for seed in split.seeds:
+                ovr = [*abl.common, *split.overrides, *cli, *var.overrides]
+                if seed is not None:
+                    ovr.append(f"seed={seed}")
+                try:
+                    data, base_dir = resolver(var.base or abl.base, ovr)
+                except InputError as exc:
+                    raise InputError(f"{abl.path}: variant {var.label!r}: {exc}") from None
+                if seed is not None:
+                    inp = data.get("inputs") if isinstance(data, dict) else None
+                    sim = (inp or {}).get("simulate")
+                    if isinstance(sim, dict):
+                        sim["seed"] = seed  # == --set inputs.simulate.seed=N
+                h, files = run_hash(data, Path(base_dir))
+                runs.append(Run(var.label, seed, h, data, Path(base_dir), files, split.name))
     return runs
 
 
@@ -1066,11 +1139,20 @@ def collect_results(
         rec = cache[r.hash]
         if rec is None or rec["status"] != "ok":
             err = "not run" if rec is None else rec.get("error", "unknown error")
-            failed.append({"variant": r.variant, "seed": r.seed, "run_hash": r.hash, "error": err})
+            failed.append(
+                {
+                    **({"split": r.split} if r.split else {}),
+                    "variant": r.variant,
+                    "seed": r.seed,
+                    "run_hash": r.hash,
+                    "error": err,
+                }
+            )
             continue
         for window, t0, t1, metric, value in _report_rows(rec.get("report") or {}):
             rows.append(
                 {
+                    **({"split": r.split} if r.split else {}),
                     "variant": r.variant,
                     "seed": r.seed,
                     "run_hash": r.hash,
@@ -1105,21 +1187,22 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     ``n`` counts the runs with a finite value; ``std`` is None for n < 2.
     ``t0``/``t1`` are given when every run had the same window.
     """
-    groups: dict[tuple[str, str, str], dict[str, Any]] = {}
+    groups: dict[tuple[str, str, str, str], dict[str, Any]] = {}
     for row in rows:
-        key = (row["variant"], str(row["window"]), row["metric"])
+        key = (row.get("split", ""), row["variant"], str(row["window"]), row["metric"])
         g = groups.setdefault(key, {"values": [], "t0": set(), "t1": set()})
         g["t0"].add(row["t0"])
         g["t1"].add(row["t1"])
         if row["value"] is not None:
             g["values"].append(float(row["value"]))
     out = []
-    for (variant, window, metric), g in groups.items():
+    for (split, variant, window, metric), g in groups.items():
         vals = g["values"]
         n = len(vals)
         mean, std = _mean_std(vals)
         out.append(
             {
+                **({"split": split} if split else {}),
                 "variant": variant,
                 "window": window,
                 "t0": next(iter(g["t0"])) if len(g["t0"]) == 1 else None,
@@ -1164,9 +1247,11 @@ def render_summary_md(
     summary: Sequence[Mapping[str, Any]],
     failed: Sequence[Mapping[str, Any]],
     n_runs: int,
+    protocol: Mapping[str, Any] | None = None,
 ) -> str:
-    """summary.md: the outage-window table (Table III's columns and more), the whole-run table."""
-    index = {(s["variant"], s["window"], s["metric"]): s for s in summary}
+    """summary.md: the outage-window table (Table III's columns and more), the whole-run table;
+    with ``protocol`` (:func:`protocol_summary`) also the paired differences against the
+    baseline, per split, each variant's overrides and the variants that came out identical."""
     variants = [v.label for v in abl.variants]
     lines = [f"# Ablation: {abl.name}", ""]
     if abl.description:
@@ -1176,18 +1261,50 @@ def render_summary_md(
     except ValueError:
         base = str(abl.base)
     lines += [
-        f"Base config: `{base}` (relative to the ablation file) · seeds: {_seed_text(abl.seeds)} · "
+        f"Base config: `{base}` (relative to the ablation file) · seeds: "
+        f"{'per split (below)' if abl.splits else _seed_text(abl.seeds)} · "
         f"runs: {n_runs} ({n_runs - len(failed)} ok, {len(failed)} failed)",
         "",
         "Cells: mean ± sample standard deviation over seeds; n = runs with a value.",
         "",
     ]
+    if not abl.splits:
+        lines += _tables_md(abl, summary, variants, "##")
+    else:
+        for sp in abl.splits:
+            lines += [f"## Split `{sp.name}`: seeds {_seed_text(list(sp.seeds))}", ""]
+            if sp.overrides:
+                lines += ["Split overrides: " + ", ".join(f"`{o}`" for o in sp.overrides), ""]
+            sub = [x for x in summary if x.get("split") == sp.name]
+            lines += _tables_md(abl, sub, variants, "###")
+    if protocol is not None:
+        lines += _protocol_md(abl, protocol)
+    if failed:
+        lines += ["## Failed runs", ""]
+        for f in failed:
+            seed = "" if f["seed"] is None else f" seed {f['seed']}"
+            split = f" [{f['split']}]" if f.get("split") else ""
+            lines.append(f"- {f['variant']}{split}{seed}: `{f['error']}` (runs/{f['run_hash']}.json)")
+        lines.append("")
+    lines += [
+        "Every metric of every run is in `results.csv` (one row per run x window x metric); "
+        "these statistics are in `summary.json`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _tables_md(
+    abl: Ablation, summary: Sequence[Mapping[str, Any]], variants: list[str], level: str
+) -> list[str]:
+    index = {(s["variant"], s["window"], s["metric"]): s for s in summary}
+    lines: list[str] = []
     wcols = abl.window_metrics
     windows_present = sorted(
         {s["window"] for s in summary if s["window"] != "all"}, key=_window_sort_key
     )
     if windows_present:
-        lines += ["## Outage windows", ""]
+        lines += [f"{level} Outage windows", ""]
         head = ["variant", "window", "t0–t1 [s]", "n"] + [c for _, c in wcols]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for v in variants:
@@ -1211,7 +1328,7 @@ def render_summary_md(
         lines.append("")
     rcols = abl.run_metrics
     if any(s["window"] == "all" for s in summary):
-        lines += ["## Whole run", ""]
+        lines += [f"{level} Whole run", ""]
         head = ["variant", "n"] + [c for _, c in rcols]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for v in variants:
@@ -1223,18 +1340,200 @@ def render_summary_md(
                 "| " + " | ".join([v, str(n_row)] + [_cell(c, n_row) for c in cells]) + " |"
             )
         lines.append("")
-    if failed:
-        lines += ["## Failed runs", ""]
-        for f in failed:
-            seed = "" if f["seed"] is None else f" seed {f['seed']}"
-            lines.append(f"- {f['variant']}{seed}: `{f['error']}` (runs/{f['run_hash']}.json)")
-        lines.append("")
-    lines += [
-        "Every metric of every run is in `results.csv` (one row per run x window x metric); "
-        "these statistics are in `summary.json`.",
+    return lines
+
+
+# ---- protocol: paired differences, identical variants, overrides --------------------------------
+
+
+def _flat_config(obj: Any, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if isinstance(obj, Mapping):
+        for k, v in obj.items():
+            out.update(_flat_config(v, f"{prefix}.{k}" if prefix else str(k)))
+    else:
+        out[prefix] = obj
+    return out
+
+
+def _why_identical(a: Run, b: Run) -> str:
+    """A reason two variants give the same numbers, from their resolved configs."""
+    if a.hash == b.hash:
+        return "the same resolved config: the overrides change nothing"
+    fa, fb = _flat_config(a.data), _flat_config(b.data)
+    diff = sorted(
+        k
+        for k in set(fa) | set(fb)
+        if fa.get(k) != fb.get(k) and k not in ("description", "seed")
+    )
+    reasons = []
+
+    def damping_inert(f: Mapping[str, Any]) -> bool:
+        has_odo = any(k.startswith("pipeline.aiding.odometer") for k in f)
+        odo_role = f.get("pipeline.aiding.odometer.params.role", "damping" if has_odo else None)
+        return f.get("pipeline.damping.name") in (None, "none") or odo_role != "damping"
+
+    if damping_inert(fa) and damping_inert(fb):
+        reasons.append(
+            "neither run damps: damping is off, or there is no odometer in the damping role to "
+            "give it its reference velocity, so the damping settings never act"
+        )
+    shown = ", ".join(f"`{k}`" for k in diff[:6]) + (" ..." if len(diff) > 6 else "")
+    text = f"the configs differ in {shown or 'nothing that is compared'}"
+    return "; ".join(reasons + [text + " and none of it changes a number"])
+
+
+def protocol_summary(
+    abl: Ablation, runs: Sequence[Run], rows: Sequence[Mapping[str, Any]]
+) -> dict[str, Any]:
+    """Paired differences of every variant against the baseline (per split, per outage window
+    and over all windows), the variants with identical results, and each variant's overrides."""
+    from fusionkit.study.paired import paired_difference
+
+    baseline = abl.baseline or abl.variants[0].label
+    splits = [sp.name for sp in abl.splits] or [""]
+    # value[(split, variant, window, metric)][seed]
+    val: dict[tuple[str, str, str, str], dict[Any, float | None]] = {}
+    for r in rows:
+        key = (r.get("split", ""), r["variant"], str(r["window"]), r["metric"])
+        val.setdefault(key, {})[r["seed"]] = r["value"]
+    windows = sorted(
+        {str(r["window"]) for r in rows if str(r["window"]).lstrip("-").isdigit()}, key=int
+    )
+    paired: list[dict[str, Any]] = []
+    for sp in splits:
+        for v in abl.variants:
+            if v.label == baseline:
+                continue
+            for metric, _ in PAIRED_METRICS:
+                units: list[tuple[str, list[Any]]] = [(w, [w]) for w in windows]
+                if len(windows) > 1:
+                    units.append(("all windows", windows))
+                for wlabel, wins in units:
+                    a: list[Any] = []
+                    b: list[Any] = []
+                    for w in wins:
+                        va = val.get((sp, v.label, w, metric), {})
+                        vb = val.get((sp, baseline, w, metric), {})
+                        for seed in sorted(set(va) & set(vb), key=lambda x: (x is None, x)):
+                            a.append(va[seed])
+                            b.append(vb[seed])
+                    if not a:
+                        continue
+                    res = paired_difference(a, b)
+                    paired.append(
+                        {
+                            **({"split": sp} if sp else {}),
+                            "variant": v.label,
+                            "baseline": baseline,
+                            "window": wlabel,
+                            "metric": metric,
+                            **res,
+                        }
+                    )
+    # identical variants: every value of every row equal, split by split
+    by_var: dict[tuple[str, str], list[tuple[Any, ...]]] = {}
+    for r in rows:
+        if str(r["metric"]).startswith("counts."):
+            continue
+        by_var.setdefault((r.get("split", ""), r["variant"]), []).append(
+            (r["seed"], str(r["window"]), r["metric"], r["value"])
+        )
+    first_run: dict[tuple[str, str], Run] = {}
+    for run in runs:
+        first_run.setdefault((run.split, run.variant), run)
+    identical: list[dict[str, Any]] = []
+    for sp in splits:
+        labels = [v.label for v in abl.variants if (sp, v.label) in by_var]
+        groups: list[list[str]] = []
+        for lab in labels:
+            sig = sorted(by_var[(sp, lab)], key=repr)
+            for g in groups:
+                if sorted(by_var[(sp, g[0])], key=repr) == sig:
+                    g.append(lab)
+                    break
+            else:
+                groups.append([lab])
+        for g in groups:
+            if len(g) < 2:
+                continue
+            why = [
+                f"{other}: {_why_identical(first_run[(sp, g[0])], first_run[(sp, other)])}"
+                for other in g[1:]
+                if (sp, g[0]) in first_run and (sp, other) in first_run
+            ]
+            identical.append({**({"split": sp} if sp else {}), "variants": g, "why": why})
+    overrides = [
+        {
+            "label": v.label,
+            "set": list(v.overrides),
+            "base": None if v.base is None else str(v.base),
+        }
+        for v in abl.variants
+    ]
+    return {
+        "baseline": baseline,
+        "interval": "95 % Student-t interval of the mean paired difference",
+        "splits": [
+            {"name": sp.name, "seeds": list(sp.seeds), "set": list(sp.overrides)}
+            for sp in abl.splits
+        ],
+        "paired": paired,
+        "identical": identical,
+        "overrides": overrides,
+    }
+
+
+def _num_txt(x: Any, fmt: str = ".3g") -> str:
+    return "–" if x is None else format(float(x), fmt)
+
+
+def _protocol_md(abl: Ablation, proto: Mapping[str, Any]) -> list[str]:
+    base = proto["baseline"]
+    lines = [
+        f"## Paired differences against `{base}`",
+        "",
+        "Each cell pairs a variant with the baseline on the same seed (and outage window): "
+        "mean of (variant - baseline), negative = the variant's error is lower; "
+        "95 % CI: Student-t interval of that mean over the paired units; wins: units where "
+        "the variant is strictly lower (ties apart).",
         "",
     ]
-    return "\n".join(lines)
+    head = ["split", "variant", "window", "metric", "n", "mean diff", "95 % CI", "wins"]
+    if not abl.splits:
+        head = head[1:]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in proto["paired"]:
+        ci = (
+            "–"
+            if p["ci_low"] is None
+            else f"[{_num_txt(p['ci_low'], '+.3f')}, {_num_txt(p['ci_high'], '+.3f')}]"
+        )
+        wins = f"{p['wins']}/{p['n']}" + (f" ({p['ties']} ties)" if p["ties"] else "")
+        cells = [p["variant"], str(p["window"]), p["metric"], str(p["n"]),
+                 _num_txt(p["mean"], "+.3f"), ci, wins]  # fmt: skip
+        if abl.splits:
+            cells = [p.get("split", "")] + cells
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    if proto["identical"]:
+        lines += ["## Identical variants", ""]
+        for g in proto["identical"]:
+            where = f" (split `{g['split']}`)" if g.get("split") else ""
+            lines.append(
+                "- " + ", ".join(f"`{x}`" for x in g["variants"])
+                + f"{where}: the same numbers in every run"
+            )  # fmt: skip
+            for w in g["why"]:
+                lines.append(f"  - {w}")
+        lines.append("")
+    lines += ["## Variants and their overrides", ""]
+    for o in proto["overrides"]:
+        sets = ", ".join(f"`{x}`" for x in o["set"]) or "none"
+        extra = f"; base `{Path(o['base']).name}`" if o["base"] else ""
+        lines.append(f"- `{o['label']}`: {sets}{extra}")
+    lines.append("")
+    return lines
 
 
 def write_outputs(abl: Ablation, runs: Sequence[Run], out: Path) -> tuple[int, int]:
@@ -1250,7 +1549,7 @@ def write_outputs(abl: Ablation, runs: Sequence[Run], out: Path) -> tuple[int, i
     tmp = out / ".results.csv.tmp"
     with open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow(RESULT_COLUMNS)
+        w.writerow(RESULT_COLUMNS + (("split",) if abl.splits else ()))
         for r in rows:
             w.writerow(
                 [
@@ -1262,6 +1561,7 @@ def write_outputs(abl: Ablation, runs: Sequence[Run], out: Path) -> tuple[int, i
                     "" if r["t1"] is None else repr(float(r["t1"])),
                     r["metric"],
                     _fmt_value(r["value"]),
+                    *([r.get("split", "")] if abl.splits else []),
                 ]
             )
     os.replace(tmp, out / "results.csv")
@@ -1282,8 +1582,11 @@ def write_outputs(abl: Ablation, runs: Sequence[Run], out: Path) -> tuple[int, i
         "failed": failed,
         "summary": summary,
     }
+    proto = protocol_summary(abl, runs, rows) if rows else None
+    if proto is not None and (abl.splits or abl.baseline):
+        doc["protocol"] = proto  # summary.json of an ablation without a protocol is unchanged
     _write_json_atomic(out / "summary.json", doc)
-    md = render_summary_md(abl, summary, failed, len(runs))
+    md = render_summary_md(abl, summary, failed, len(runs), proto)
     (out / ".summary.md.tmp").write_text(md, encoding="utf-8")
     os.replace(out / ".summary.md.tmp", out / "summary.md")
     return len(rows), len(failed)
