@@ -9,8 +9,8 @@ number of independent samples,
     n_eff = n / tau,    tau = 1 + 2 sum_k rho_k       (integrated autocorrelation time)
 
 with ``rho_k`` the autocorrelation of the NEES series at lag ``k`` (pooled over the contiguous
-segments of every run; the sum stops at the first lag where ``rho_k`` drops below 0.05 -- the
-initial-positive-sequence rule), and uses the chi-square band of a mean of ``n_eff`` draws,
+segments of every run; the sum stops at Sokal's automatic window, the first lag ``M`` with
+``M >= 5 tau(M)``), and uses the chi-square band of a mean of ``n_eff`` draws,
 ``[chi2(a/2, dof n_eff), chi2(1-a/2, dof n_eff)] / n_eff``. With ``n_eff`` = the number of epochs
 this is Bar-Shalom's band for independent samples; with strongly correlated epochs it widens to
 what the data can support, so it is narrow enough to fail a filter whose covariance is off by a
@@ -38,6 +38,9 @@ from typing import Any
 
 import numpy as np
 
+#: Sokal's window constant: the autocorrelation is summed up to the lag c * tau.
+_SOKAL_C = 5.0
+
 __all__ = ["integrated_autocorr_time", "effective_sample_size", "mean_band", "nees_check"]
 
 
@@ -55,8 +58,8 @@ def integrated_autocorr_time(series: Sequence[np.ndarray], max_lag: int | None =
     """``tau = 1 + 2 sum_k rho_k`` of one or more segments of a stationary series.
 
     The autocorrelation is pooled over the segments (each centred on the pooled mean); the sum
-    runs up to the lag before ``rho_k`` first drops below 0.05. Returns 1 for white data and at
-    least 1.
+    runs up to Sokal's automatic window, the first lag ``M >= 5 tau(M)``. Returns about 1 for
+    white data and at least 1.
 
     >>> integrated_autocorr_time([np.random.default_rng(1).standard_normal(20000)]) < 1.1
     True
@@ -70,7 +73,7 @@ def integrated_autocorr_time(series: Sequence[np.ndarray], max_lag: int | None =
     if var <= 0.0:
         return 1.0
     longest = max(s.size for s in segs)
-    kmax = longest // 2 if max_lag is None else min(max_lag, longest - 1)
+    kmax = longest - 1 if max_lag is None else min(max_lag, longest - 1)
     tau = 1.0
     for k in range(1, kmax + 1):
         num = 0.0
@@ -82,11 +85,10 @@ def integrated_autocorr_time(series: Sequence[np.ndarray], max_lag: int | None =
                 cnt += s.size - k
         if cnt == 0:
             break
-        rho = num / cnt / var
-        if rho < 0.05:
+        tau += 2.0 * num / cnt / var
+        if k >= _SOKAL_C * tau:  # Sokal's automatic window: stop once the lag is c * tau
             break
-        tau += 2.0 * rho
-    return tau
+    return max(tau, 1.0)
 
 
 def effective_sample_size(series: Sequence[np.ndarray]) -> float:

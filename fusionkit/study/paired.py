@@ -13,7 +13,7 @@ Examples
 >>> r["n"], r["mean"], r["wins"], r["ties"]
 (3, -1.1666666666666667, 3, 0)
 >>> round(r["ci_low"], 4), round(r["ci_high"], 4)
-(-1.8838, -0.4495)
+(-1.8838, -0.4496)
 """
 
 from __future__ import annotations

@@ -1,11 +1,13 @@
 """Statistical consistency of the navigator (seeded, small): NEES against truth, NIS of GPS.
 
-NEES: at every filter epoch in NAV, the error of the corrected state (the trajectory row right
-after the epoch; full-rate output) against the simulator's truth, normalised by states.csv's
-sigmas: ``sum_i (e_i / sigma_i)^2`` over N, E, D (position) or vn, ve, vd (velocity). Its
-expectation is 3 for a consistent filter whatever the correlations; the mean over the NAV epochs
-of M seeds is tested against the chi-square 95 % band of the mean of M single draws (generous:
-averaging over epochs only narrows the true spread).
+NEES: at every filter epoch, the error of the corrected state (the trajectory row right after the
+epoch; full-rate output) against the simulator's truth, normalised by states.csv's sigmas:
+``sum_i (e_i / sigma_i)^2`` over N, E, D (position), vn, ve, vd (velocity) or the three attitude
+error angles (:func:`fusionkit.eval.consistency.run_nees`), split into NAV and PRED stretches.
+Its mean over the epochs of M seeds is tested against the chi-square band of a mean of ``n_eff``
+independent draws, ``n_eff`` the effective number of independent samples of the correlated
+epochs (:func:`fusionkit.eval.consistency.nees_check`) -- a band that a filter whose Q is off by
+10x fails (shown below), unlike the band of M single draws these tests used before.
 
 NIS: report.json's ``nis.gps`` holds ``Shock / dim(z)`` (eq. 12 with the inverse) per applied
 fix; for a consistent filter its mean is 1 (band: chi-square of all the fixes, 99 %) and its RMS
@@ -16,55 +18,81 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from fk_pipeline_helpers import PAPER, Traj, errors, ned_sigmas, read_table, read_trajectory, run
+import yaml
+from fk_pipeline_helpers import PAPER, PAPER_SCENARIO, run
 
+from fusionkit.eval.consistency import nees_check, run_nees
 from fusionkit.eval.metrics import chi2_band
+from fusionkit.nav.sensors import SensorsSpec
+from fusionkit.sim.simulate import simulate_from_config
 
 SEEDS = (1, 2, 3)
 DURATION = "inputs.simulate.duration_s=330"  # alignment, 100 s of NAV, the manoeuvring outage
 
 
-def _nees(run_dir: Path) -> tuple[float, float]:
-    tr = read_trajectory(run_dir)
-    st = read_table(run_dir / "states.csv")
-    last = np.r_[st["t"][1:] != st["t"][:-1], True]  # the final state of each epoch time
-    st = {k: v[last] for k, v in st.items()}
-    row = np.searchsorted(tr.t, st["t"] + 0.005)  # first row after the epoch: the corrected state
-    keep = row < len(tr.t)
-    row = row[keep]
-    st = {k: v[keep] for k, v in st.items()}
-    nav = tr.mode[row] == "NAV"
-    row = row[nav]
-    st = {k: v[nav] for k, v in st.items()}
-    sub = Traj(tr.header, tr.t[row], tr.lat[row], tr.lon[row], tr.h[row], tr.vel[row], tr.rpy_deg[row],
-               tr.mode[row])  # fmt: skip
-    e = errors(sub)
-    s_pos = ned_sigmas(st, sub.lat, sub.h)
-    s_vel = np.column_stack([st["sigma_dVn"], st["sigma_dVe"], st["sigma_dVd"]])
-    assert len(row) > 100
-    return float(np.mean(np.sum((e["ned"] / s_pos) ** 2, axis=1))), float(
-        np.mean(np.sum((e["vel"] / s_vel) ** 2, axis=1))
-    )
+def _run(tmp: pytest.TempPathFactory, name: str, seed: int, *extra: str) -> tuple[Path, dict]:
+    d = tmp.mktemp(f"{name}{seed}")
+    sets = [f"seed={seed}", f"inputs.simulate.seed={seed}", DURATION, "output.gains=false"]
+    return d, run(PAPER, d, *sets, *extra)
+
+
+def _nees(runs: list[tuple[Path, dict]]) -> dict[tuple[str, str], dict[str, Any]]:
+    """nees_check of every (mode, quantity) over the runs, each scored against its own truth
+    (the realistic world's reference attitude is the IMU's, which depends on the seed)."""
+    segs: dict[tuple[str, str], list[np.ndarray]] = {}
+    for d, _ in runs:
+        cfg = yaml.safe_load((d / "resolved.yaml").read_text())
+        sim = cfg["inputs"]["simulate"]
+        ref = simulate_from_config(
+            PAPER_SCENARIO, SensorsSpec.model_validate(cfg["sensors"]), sim["seed"], sim["duration_s"]
+        ).reference
+        for mode, qs in run_nees(d, ref).items():
+            for q, s in qs.items():
+                segs.setdefault((mode, q), []).extend(s)
+    return {k: nees_check(v, 3) for k, v in segs.items()}
+
+
+def _txt(c: dict[str, Any]) -> str:
+    return f"{c['mean']:.2f} outside [{c['band'][0]:.2f}, {c['band'][1]:.2f}] (n_eff {c['n_eff']:.0f})"
 
 
 @pytest.fixture(scope="module")
 def seeds(tmp_path_factory: pytest.TempPathFactory) -> list[tuple[Path, dict]]:
-    out = []
-    for s in SEEDS:
-        d = tmp_path_factory.mktemp(f"nees_seed{s}")
-        out.append((d, run(PAPER, d, f"seed={s}", DURATION, "output.gains=false")))
-    return out
+    return [_run(tmp_path_factory, "ideal", s) for s in SEEDS]
 
 
-def test_nees_of_position_and_velocity_in_nav(seeds: list[tuple[Path, dict]]) -> None:
-    values = np.array([_nees(d) for d, _ in seeds])
-    lo, hi = chi2_band(3, len(SEEDS), 0.95)
-    pos, vel = values.mean(axis=0)
-    assert lo < pos < hi, f"position NEES {pos:.2f} outside [{lo:.2f}, {hi:.2f}] (per seed {values[:, 0]})"
-    assert lo < vel < hi, f"velocity NEES {vel:.2f} outside [{lo:.2f}, {hi:.2f}] (per seed {values[:, 1]})"
+@pytest.fixture(scope="module")
+def ideal(seeds: list[tuple[Path, dict]]) -> dict[tuple[str, str], dict[str, Any]]:
+    return _nees(seeds)
+
+
+@pytest.mark.parametrize("mode", ["NAV", "PRED"])
+@pytest.mark.parametrize("quantity", ["pos", "vel", "att"])
+def test_nees_inside_its_effective_sample_band(ideal, mode: str, quantity: str) -> None:
+    c = ideal[(mode, quantity)]
+    assert c["inside"], f"{mode} {quantity} NEES {_txt(c)}"
+
+
+def test_a_filter_with_q_times_0_1_fails_the_band(tmp_path_factory) -> None:
+    """Seed 1 with Q x 0.1 (measured: NAV vel NEES ~12, att ~17, PRED vel ~12)."""
+    c = _nees([_run(tmp_path_factory, "q01_", 1, "pipeline.imu_model.params.noise_scale=0.1")])
+    keys = [("NAV", "pos"), ("NAV", "vel"), ("PRED", "vel"), ("NAV", "att")]
+    failed = [k for k in keys if not c[k]["inside"]]
+    assert len(failed) >= 3, {k: _txt(v) for k, v in c.items()}
+    assert c[("NAV", "vel")]["mean"] > 1.5 * c[("NAV", "vel")]["band"][1], _txt(c[("NAV", "vel")])
+
+
+@pytest.mark.xfail(strict=True, reason="the 15-state filter is not consistent on the realistic world "
+                   "(white-noise R against correlated GNSS error, unmodelled mounting/iron): the target "
+                   "for the augmented error states")  # fmt: skip
+def test_position_and_velocity_nees_inside_on_the_realistic_world(tmp_path_factory) -> None:
+    c = _nees([_run(tmp_path_factory, "real", 1, "sensors.world=realistic")])
+    bad = {k: _txt(v) for k, v in c.items() if k[1] in ("pos", "vel") and not v["inside"]}
+    assert not bad, bad
 
 
 def _nis(reports: list[dict]) -> tuple[float, float, tuple[float, float]]:
