@@ -508,3 +508,74 @@ def test_workers_that_cannot_start_stop_the_ablation_with_a_clear_error(tmp_path
         )
     assert time.monotonic() - t0 < 20.0
     assert not list((tmp_path / "out" / "runs").glob("*.json"))
+
+
+# ------------------------------------------------------------------------------ protocols
+
+
+def _protocol_ablation(tmp: Path, **extra) -> Path:
+    path = make_ablation(
+        tmp,
+        variants=[
+            {"label": "small", "set": ["fake.scale=0.5"]},
+            {"label": "big", "set": ["fake.scale=2.0"]},
+            {"label": "small again", "set": ["fake.scale=0.5", "fake.unused=1"]},
+        ],
+    )
+    abl = yaml.safe_load(path.read_text())
+    abl.pop("seeds")
+    abl.update({"splits": {"tune": {"seeds": "1-3"}, "score": {"seeds": "4-6"}}, "baseline": "big"})
+    abl.update(extra)
+    path.write_text(yaml.safe_dump(abl, sort_keys=False))
+    return path
+
+
+def test_splits_paired_differences_and_identical_variants(tmp_path):
+    path = _protocol_ablation(tmp_path)
+    out = tmp_path / "out"
+    assert cmd_ablate(path, out, workers=2, runner=FAKE, progress=False) == 0
+    rows = read_csv(out / "results.csv")
+    expected = {("tune", "1"), ("tune", "2"), ("tune", "3"), ("score", "4"), ("score", "5"), ("score", "6")}
+    assert {(r["split"], r["seed"]) for r in rows} == expected
+    doc = json.loads((out / "summary.json").read_text())
+    proto = doc["protocol"]
+    assert proto["baseline"] == "big" and [s["name"] for s in proto["splits"]] == ["tune", "score"]
+    # the paired difference of window 0's max_h_m on the score split, from results.csv by hand
+    val = {(r["variant"], r["seed"]): float(r["value"]) for r in rows
+           if r["split"] == "score" and r["window"] == "0" and r["metric"] == "max_h_m"}  # fmt: skip
+    d = [val[("small", s)] - val[("big", s)] for s in ("4", "5", "6")]
+    p = next(x for x in proto["paired"] if x["split"] == "score" and x["variant"] == "small"
+             and x["window"] == "0" and x["metric"] == "max_h_m")  # fmt: skip
+    assert p["n"] == 3 and p["mean"] == pytest.approx(sum(d) / 3) and p["wins"] == sum(x < 0 for x in d)
+    allw = next(x for x in proto["paired"] if x["split"] == "score" and x["variant"] == "small"
+                and x["window"] == "all windows" and x["metric"] == "max_h_m")  # fmt: skip
+    assert allw["n"] == 6  # 3 seeds x 2 windows
+    # "small again" changes a key the run ignores: flagged identical, per split, with the reason
+    groups = [g for g in proto["identical"] if g["split"] == "score"]
+    assert [g["variants"] for g in groups] == [["small", "small again"]]
+    assert "fake.unused" in groups[0]["why"][0]
+    md = (out / "summary.md").read_text()
+    assert "## Split `tune`: seeds 1..3 (3)" in md and "## Paired differences against `big`" in md
+    assert "## Identical variants" in md and "- `big`: `fake.scale=2.0`" in md
+
+
+def test_split_and_baseline_errors(tmp_path):
+    path = _protocol_ablation(tmp_path / "a", splits={"tune": {"seeds": [1, 2]}, "score": {"seeds": [2, 3]}})
+    with pytest.raises(InputError, match=r"splits tune and score share seeds \[2\]"):
+        load_ablation(path)
+    path = _protocol_ablation(tmp_path / "b", baseline="huge")
+    with pytest.raises(InputError, match=r"abl\.yaml:\d+: baseline: 'huge' is not a variant label"):
+        load_ablation(path)
+    path = _protocol_ablation(tmp_path / "c", splits={"tune": {"seeds": "3-1"}})
+    with pytest.raises(InputError, match=r"splits\.tune\.seeds: expected 'FIRST-LAST'"):
+        load_ablation(path)
+
+
+def test_without_a_protocol_summary_json_keeps_its_shape(tmp_path):
+    path = make_ablation(tmp_path)
+    out = tmp_path / "out"
+    assert cmd_ablate(path, out, workers=1, runner=FAKE, progress=False) == 0
+    assert "protocol" not in json.loads((out / "summary.json").read_text())
+    assert read_csv(out / "results.csv")[0].keys() == {
+        "variant", "seed", "run_hash", "window", "t0", "t1", "metric", "value"}  # fmt: skip
+    assert "## Variants and their overrides" in (out / "summary.md").read_text()

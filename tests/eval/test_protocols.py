@@ -193,3 +193,41 @@ def test_by_state_without_candidates_is_an_error():
         resolve_outages(
             {"kind": "by_state", "state": "maneuver", "length_s": 100}, np.arange(0.0, 300.0), ref
         )
+
+
+# ------------------------------------------------------------------ named and validation protocols
+def test_named_protocols_and_the_drive_0708_validation_protocol_is_disjoint() -> None:
+    import numpy as np
+
+    from fusionkit.eval.protocols import DRIVE_0708_15S, NAMED, resolve_outages
+
+    t = 1000.0 + np.arange(0.0, 549.0 + 1e-9, 0.25)  # drive_0708's 549 s of GNSS at 4 Hz
+    scored = resolve_outages({"name": "drive_0708_15s"}, t)
+    assert scored == resolve_outages(DRIVE_0708_15S, t) and len(scored) == 11
+    val = resolve_outages({"name": "drive_0708_validation"}, t)
+    assert len(val) == 10 and all(b - a == 15.0 for a, b in val)
+    # disjoint from every scored outage, and not a shift of them: the offsets differ
+    assert not any(a <= d and c <= b for a, b in scored for c, d in val)
+    offsets = {round(c - max(b for a, b in scored if b < c), 6) for c, _ in val}
+    assert len(offsets) >= 5
+    # GNSS between consecutive validation outages, inside the drive's margins
+    assert min(c - b for (_, b), (c, _) in zip(val[:-1], val[1:])) >= 20.0
+    assert val[0][0] >= t[0] + 40.0 and val[-1][1] <= t[-1] - 30.0
+    assert set(NAMED) == {"drive_0708_15s", "drive_0708_30s", "drive_0708_validation"}
+
+
+def test_named_and_relative_protocol_errors() -> None:
+    import numpy as np
+
+    from fusionkit.eval.protocols import resolve_outages
+
+    t = np.arange(100.0, 200.0, 1.0)
+    assert resolve_outages({"kind": "explicit", "windows": [[10, 20]], "relative_to": "first_gnss"}, t) == [
+        (110.0, 120.0)
+    ]
+    with pytest.raises(InputError, match=r"outage_protocol\.name: unknown protocol 'nope'"):
+        resolve_outages({"name": "nope"}, t)
+    with pytest.raises(InputError, match=r"outage_protocol\.relative_to: expected first_gnss"):
+        resolve_outages({"kind": "explicit", "windows": [], "relative_to": "start"}, t)
+    with pytest.raises(InputError, match=r"outage_protocol\.count: unknown key next to name"):
+        resolve_outages({"name": "drive_0708_15s", "count": 2}, t)
