@@ -42,10 +42,13 @@ def test_shipped_ablation_plans_and_validates(path):
 
     abl = load_ablation(path)
     runs = plan_runs(abl)
-    assert len(runs) == len(abl.variants) * len(abl.seeds)
+    n_seeds = sum(len(sp.seeds) for sp in abl.splits) if abl.splits else len(abl.seeds)
+    assert len(runs) == len(abl.variants) * n_seeds
     seeds_by_variant: dict[str, list] = {}
     for r in runs:
-        seeds_by_variant.setdefault(r.variant, []).append(r.seed)
+        seeds_by_variant.setdefault(r.variant, []).append((r.split, r.seed))
+        if r.seed is None:  # a real drive: one run per variant (and split)
+            continue
         assert r.data["seed"] == r.seed
         sim = (r.data.get("inputs") or {}).get("simulate")
         if sim is not None:
