@@ -1445,16 +1445,11 @@ def protocol_summary(
     identical: list[dict[str, Any]] = []
     for sp in splits:
         labels = [v.label for v in abl.variants if (sp, v.label) in by_var]
-        groups: list[list[str]] = []
+        groups: dict[str, list[str]] = {}
         for lab in labels:
-            sig = sorted(by_var[(sp, lab)], key=repr)
-            for g in groups:
-                if sorted(by_var[(sp, g[0])], key=repr) == sig:
-                    g.append(lab)
-                    break
-            else:
-                groups.append([lab])
-        for g in groups:
+            sig = repr(sorted(by_var[(sp, lab)], key=repr))
+            groups.setdefault(sig, []).append(lab)
+        for g in groups.values():
             if len(g) < 2:
                 continue
             why = [
