@@ -89,6 +89,8 @@ ABLATION_KEYS = (
     "splits",
     "baseline",
 )
+#: Up to this many outage windows per run, the paired table has a row per window.
+MAX_PAIRED_WINDOWS = 4
 #: Metrics of the paired-difference table (summary.md), per outage window.
 PAIRED_METRICS = (("max_h_m", "max horiz [m]"), ("rms_h_m", "horiz RMS [m]"))
 #: How many times a broken process pool (a worker died) is restarted before the rest fail.
@@ -1406,7 +1408,11 @@ def protocol_summary(
             if v.label == baseline:
                 continue
             for metric, _ in PAIRED_METRICS:
-                units: list[tuple[str, list[Any]]] = [(w, [w]) for w in windows]
+                # each window on its own when there are few (a simulated drive's outages); with
+                # many (a real drive's protocol) only all windows together, paired by seed x window
+                units: list[tuple[str, list[Any]]] = (
+                    [(w, [w]) for w in windows] if len(windows) <= MAX_PAIRED_WINDOWS else []
+                )
                 if len(windows) > 1:
                     units.append(("all windows", windows))
                 for wlabel, wins in units:
