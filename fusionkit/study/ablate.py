@@ -1371,7 +1371,11 @@ def _why_identical(a: Run, b: Run) -> str:
     reasons = []
 
     def damping_inert(f: Mapping[str, Any]) -> bool:
-        has_odo = any(k.startswith("pipeline.aiding.odometer") for k in f)
+        has_odo = any(  # an odometer slot set to null is no odometer
+            v is not None
+            for k, v in f.items()
+            if k == "pipeline.aiding.odometer" or k.startswith("pipeline.aiding.odometer.")
+        )
         odo_role = f.get("pipeline.aiding.odometer.params.role", "damping" if has_odo else None)
         return f.get("pipeline.damping.name") in (None, "none") or odo_role != "damping"
 

@@ -579,3 +579,20 @@ def test_without_a_protocol_summary_json_keeps_its_shape(tmp_path):
     assert read_csv(out / "results.csv")[0].keys() == {
         "variant", "seed", "run_hash", "window", "t0", "t1", "metric", "value"}  # fmt: skip
     assert "## Variants and their overrides" in (out / "summary.md").read_text()
+
+
+def test_identical_variants_without_damping_are_explained():
+    from fusionkit.study.ablate import Run, _why_identical
+
+    def run(h, damping, odometer):
+        aiding = {"gps": {"name": "gps"}, "odometer": odometer}
+        return Run("v", 1, h, {"pipeline": {"damping": {"name": damping}, "aiding": aiding}}, Path("."), {})
+
+    odo = {"name": "odometer", "params": {"role": "damping"}}
+    undamped = run("a", "none", odo)
+    no_odometer = run("b", "maneuver_adaptive", None)
+    why = _why_identical(undamped, no_odometer)
+    assert why.startswith("neither run damps") and "`pipeline.damping.name`" in why
+    damped = _why_identical(run("c", "fixed", odo), run("d", "maneuver_adaptive", odo))
+    assert "neither run damps" not in damped
+    assert _why_identical(undamped, undamped) == "the same resolved config: the overrides change nothing"
