@@ -29,7 +29,7 @@ def _imu(n: int = 500, dt: float = 0.01) -> np.ndarray:
 
 def test_plugin_contract() -> None:
     names = {s.name for s in check_plugin(readers)}
-    assert names == {"fusionkit_csv", "rtklib_pos", "rtklib_imu", "nmea", "kfgins", "generic_csv"}
+    assert names == {"fusionkit_csv", "rtklib_pos", "rtklib_imu", "nmea", "kfgins", "generic_csv", "parquet"}
 
 
 def test_imu_round_trip_and_blocks(tmp_path: Path) -> None:
