@@ -71,7 +71,7 @@ def test_template_params_are_validated_with_file_line_and_path(baro, tmp_path, m
         load_config("bad.yaml")
     assert str(info.value) == (
         "bad.yaml:7: pipeline.damping.params.k1_per_s: k1_per_s * dt = 20.5 at the 1 Hz update rate is "
-        "unstable, expected k1_per_s < 0.5 (Table III's 20.5 reads 20.5e-3 1/s)"
+        "unstable, expected k1_per_s < 0.5 (Table III's 20.5 reads 20.5e-3 1/s), found 20.5"
     )
     loaded = load_config("bad.yaml", ["pipeline.damping.params.k1_per_s=20.5e-3"])
     assert loaded.model.pipeline.damping.params.k1_per_s == 0.0205
