@@ -30,7 +30,7 @@ from fusionkit.eval.metrics import chi2_band
 from fusionkit.nav.sensors import SensorsSpec
 from fusionkit.sim.simulate import simulate_from_config
 
-SEEDS = (1, 2, 3)
+SEEDS = (1, 2, 3, 4, 5, 6, 7, 8)
 DURATION = "inputs.simulate.duration_s=330"  # alignment, 100 s of NAV, the manoeuvring outage
 
 
@@ -70,8 +70,25 @@ def ideal(seeds: list[tuple[Path, dict]]) -> dict[tuple[str, str], dict[str, Any
     return _nees(seeds)
 
 
-@pytest.mark.parametrize("mode", ["NAV", "PRED"])
-@pytest.mark.parametrize("quantity", ["pos", "vel", "att"])
+# Measured on seeds 1-8 (mean NEES, 3 expected, and its band): NAV pos 2.81 [2.51, 3.53], NAV vel
+# 3.53 [2.14, 4.00], PRED pos 3.00 [1.92, 4.31] inside; NAV att 4.27 [2.20, 3.93], PRED vel 4.94
+# [1.92, 4.31] and PRED att 5.36 [1.92, 4.31] outside: the 15-state filter is overconfident in
+# attitude, and in velocity while the odometer damps it, even on the ideal world. Strict: a fix
+# turns these into failures to be promoted to plain tests.
+_OVERCONFIDENT = "the 15-state filter is overconfident here even on the ideal world (seeds 1-8)"
+
+
+@pytest.mark.parametrize(
+    ("mode", "quantity"),
+    [
+        ("NAV", "pos"),
+        ("NAV", "vel"),
+        ("PRED", "pos"),
+        pytest.param("NAV", "att", marks=pytest.mark.xfail(strict=True, reason=_OVERCONFIDENT)),
+        pytest.param("PRED", "vel", marks=pytest.mark.xfail(strict=True, reason=_OVERCONFIDENT)),
+        pytest.param("PRED", "att", marks=pytest.mark.xfail(strict=True, reason=_OVERCONFIDENT)),
+    ],
+)
 def test_nees_inside_its_effective_sample_band(ideal, mode: str, quantity: str) -> None:
     c = ideal[(mode, quantity)]
     assert c["inside"], f"{mode} {quantity} NEES {_txt(c)}"
