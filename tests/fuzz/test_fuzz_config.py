@@ -7,6 +7,7 @@ file (``FILE:LINE: ...`` or ``FILE: ...``) or the ``--set`` argument. Never anot
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -108,10 +109,21 @@ def test_random_overrides_are_applied_or_refused_naming_the_argument(config: Pat
     check_load(config, sets)
 
 
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A scratch copy of ``configs/`` beside a link to ``data/``: a mutated config is written next
+    to its original's copy, so its relative paths (extends, data files) resolve as for the
+    original, and nothing is ever written into the source tree."""
+    root = tmp_path_factory.mktemp("tree")
+    shutil.copytree(ROOT / "configs", root / "configs")
+    (root / "data").symlink_to(ROOT / "data", target_is_directory=True)
+    return root
+
+
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.name)
 @FEW
 @given(data=st.data())
-def test_mutated_configs_are_loaded_or_refused_naming_the_line(config: Path, data) -> None:
+def test_mutated_configs_are_loaded_or_refused_naming_the_line(config: Path, tree: Path, data) -> None:
     text = config.read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     op = data.draw(st.sampled_from(["truncate", "flip", "drop_line", "indent", "dup_line", "value"]))
@@ -134,9 +146,9 @@ def test_mutated_configs_are_loaded_or_refused_naming_the_line(config: Path, dat
             key = lines[i].split(":", 1)[0]
             lines[i] = f"{key}: {data.draw(VALUES)}\n"
         text = "".join(lines)
-    # same folder: relative paths (extends, data files) resolve as for the original
+    # the copy's folder: relative paths (extends, data files) resolve as for the original
     with tempfile.NamedTemporaryFile(
-        "w", suffix=".yaml", dir=config.parent, delete=False, encoding="utf-8"
+        "w", suffix=".yaml", dir=tree / config.parent.relative_to(ROOT), delete=False, encoding="utf-8"
     ) as fh:
         fh.write(text)
     path = Path(fh.name)
