@@ -132,7 +132,7 @@ def run_loaded(
         rec.warn(
             "metrics.dropped_epochs",
             int(report["metrics"].get("dropped_epochs", 0)),
-            "reference epochs not scored (no estimate there, or NaN)",
+            "reference epochs not scored (a NaN estimate or reference there)",
         )
     if smoothing is not None:
         try:

@@ -445,9 +445,10 @@ def evaluate(
     -------
     dict
         JSON-able: ``{"windows": [window_metrics + {"index": i}, ...],
-        "pooled": pooled_metrics, "whole": run_metrics, "dropped_epochs": int}``; undefined
-        values are ``None``; ``dropped_epochs`` counts the reference epochs that no metric
-        could use (no estimate there, or a NaN component).
+        "pooled": pooled_metrics, "whole": run_metrics, "dropped_epochs": int,
+        "outside_epochs": int}``; undefined values are ``None``; ``dropped_epochs`` counts the
+        reference epochs inside the estimate's span that no metric could use (a NaN component),
+        ``outside_epochs`` those before the first or after the last estimate.
 
     Examples
     --------
@@ -466,6 +467,11 @@ def evaluate(
     """
     wins = [(float(a), float(b)) for a, b in windows]
     err = errors_at_reference(traj, ref)
+    t_est = np.asarray(traj["t"], float)
+    t_ref = np.asarray(ref["t"], float)
+    inside = (
+        (t_ref >= t_est[0]) & (t_ref <= t_est[-1]) if len(t_est) else np.zeros(len(t_ref), bool)
+    )
     per = []
     for i, (a, b) in enumerate(wins):
         w = {"index": i}
@@ -475,9 +481,11 @@ def evaluate(
         "windows": per,
         "pooled": pooled_metrics(err, wins),
         "whole": run_metrics(err, wins, exclude_windows=exclude_windows, nav_modes=nav_modes),
-        # reference epochs with no finite error (outside the estimate's span, or NaN on either
-        # side): left out of every metric above, and told here (the run shows it as a warning)
-        "dropped_epochs": int(np.count_nonzero(~np.isfinite(err["horiz_m"]))),
+        # reference epochs inside the estimate's span with no finite error (a NaN on either
+        # side): left out of every metric above, and told here (the run shows it as a warning);
+        # the reference epochs before the first or after the last estimate are counted apart
+        "dropped_epochs": int(np.count_nonzero(~np.isfinite(err["horiz_m"]) & inside)),
+        "outside_epochs": int(np.count_nonzero(~inside)),
     }
 
 

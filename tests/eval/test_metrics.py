@@ -264,3 +264,25 @@ def test_chi2_band_and_consistency():
     assert c["mean"] == pytest.approx(k, rel=0.02)
     over = nees_consistency(runs * 2.0, k)
     assert over["inside_fraction"] < 0.05
+
+
+def test_reference_epochs_dropped_inside_the_span_and_outside_it_are_counted_apart() -> None:
+    """A NaN inside the estimate's span is a dropped epoch (a run warning); reference epochs
+    before the first estimate are outside it, counted apart, and neither enters a metric."""
+    t = np.arange(0.0, 10.0)
+    lat = np.full(10, 0.7)
+    lon = np.full(10, 0.3)
+    r_m, _ = earth.radii(0.7)
+    ref = {
+        "t": np.arange(-2.0, 10.0),
+        "lat_rad": np.full(12, 0.7),
+        "lon_rad": np.full(12, 0.3),
+        "h_m": np.zeros(12),
+    }
+    est = {"t": t, "lat_rad": lat + 3.0 / r_m, "lon_rad": lon.copy(), "h_m": np.zeros(10)}
+    est["lat_rad"][5] = np.nan
+    m = evaluate(est, ref, [(0.0, 9.0)])
+    assert m["dropped_epochs"] == 1  # t = 5: the estimates at 4 and 6 are exact samples
+    assert m["outside_epochs"] == 2
+    assert m["windows"][0]["n"] == 10 - m["dropped_epochs"]
+    assert m["windows"][0]["rms_n_m"] == pytest.approx(3.0)
