@@ -711,8 +711,12 @@ class AidingSource(ABC):
     ----------
     counts : dict of str to int
         What the source handled (``missing``, ``low_quality``, ``applied``): the run report
-        shows it under ``aiding.<name>``; every key but ``applied`` and ``used`` is also
-        reported as a warning ``aiding.<name>.<key>`` (report.json ``warnings``).
+        shows it under ``aiding.<name>``; every key not in :attr:`tallies` is also reported as
+        a warning ``aiding.<name>.<key>`` (report.json ``warnings``).
+    tallies : frozenset of str
+        Keys of ``counts`` that are tallies of normal work, not handled problems (default
+        ``applied`` and ``used``); a source adds its own (``tallies = AidingSource.tallies |
+        {"captured"}``).
     """
 
     #: The input stream it consumes, or ``""`` for pseudo-measurements (ZUPT, NHC).
@@ -724,6 +728,8 @@ class AidingSource(ABC):
     #: Regimes in which the source measures (``{"FINE"}``, ...); ``None`` = all. Epochs of an
     #: inactive source are skipped by the navigator and cost nothing.
     active_modes: frozenset[str] | None = None
+    #: Keys of :attr:`counts` that are tallies, not problems (never reported as warnings).
+    tallies: ClassVar[frozenset[str]] = frozenset({"applied", "used"})
 
     @property
     def counts(self) -> dict[str, int]:

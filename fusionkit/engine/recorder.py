@@ -334,7 +334,7 @@ class RunRecorder:
         }
         for key, src in aiding.items():
             for what, n in getattr(src, "counts", {}).items():
-                if what not in AIDING_COUNTS_NOT_WARNINGS:
+                if what not in getattr(src, "tallies", AIDING_COUNTS_NOT_WARNINGS):
                     text = f"{key}: {what.replace('_', ' ')} epochs not used"
                     self.warn(f"aiding.{key}.{what}", int(n), text)
         return {

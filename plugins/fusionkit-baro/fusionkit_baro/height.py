@@ -62,6 +62,8 @@ class ConstantHeight(AidingSource):
     """``z = h_INS - h_ref`` at every filter epoch in NAV/PRED (a pseudo-measurement: no stream)."""
 
     stream: ClassVar[str] = ""
+    #: capturing the reference height is normal work, not a handled problem (no warning)
+    tallies: ClassVar[frozenset[str]] = AidingSource.tallies | {"captured"}
     role = "update"
 
     def __init__(self, params: ConstantHeightParams, ctx: BuildContext):
