@@ -30,7 +30,6 @@ See ``docs/ros.md``.
 from __future__ import annotations
 
 import functools
-import operator
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -116,21 +115,32 @@ class _Truncated(Exception):
         self.row, self.need, self.have = row, need, have
 
 
-def _u32(block: np.ndarray, off: int) -> np.ndarray:
-    return np.ascontiguousarray(block[:, off : off + 4]).view("<u4")[:, 0]
+def _take(buf: np.ndarray, pos: np.ndarray, nbytes: int) -> np.ndarray:
+    """The ``nbytes`` bytes at each of the positions ``pos`` of ``buf`` (uint8): a contiguous
+    (len(pos), nbytes) uint8 array, gathered in one numpy call."""
+    return np.take(buf, pos[:, None] + np.arange(nbytes))
+
+
+def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return _take(buf, pos, 4).view("<u4")[:, 0]
+
+
+_DT = {"f8": "<f8", "i1": "i1", "u2": "<u2", "u1": "u1"}
 
 
 def _walk(
-    block: np.ndarray,
+    buf: np.ndarray,
+    starts: np.ndarray,
     rows: np.ndarray,
+    width: int,
     items: Sequence[Item],
     off: int,
     ros2: bool,
     out: dict[str, np.ndarray],
 ) -> None:
-    """Decode ``items`` from offset ``off`` of every row of ``block`` (messages of one length);
-    a string splits the rows by its length (the offsets after it depend on it)."""
-    width = block.shape[1]
+    """Decode ``items`` from offset ``off`` of the messages at ``starts`` of ``buf`` (all ``width``
+    bytes long; ``rows`` of the output); a string splits them by its length (the offsets after it
+    depend on it). Only the bytes of the wanted fields are gathered (``_extract``)."""
 
     def aligned(o: int, size: int) -> int:
         if not ros2:
@@ -138,16 +148,22 @@ def _walk(
         rel = o - 4  # CDR aligns relative to the end of the 4-byte encapsulation header
         return 4 + (rel + size - 1) // size * size
 
+    fields: list[tuple[str, str, int, int]] = []  # name, dtype, count, offset
     for k, item in enumerate(items):
         kind = item[0]
         if kind == "str":
             o = aligned(off, 4)
             if o + 4 > width:
                 raise _Truncated(int(rows[0]), o + 4, width)
-            lens = _u32(block, o).astype(np.int64)
-            for s in np.unique(lens):
-                sel = lens == s
-                _walk(block[sel], rows[sel], items[k + 1 :], o + 4 + int(s), ros2, out)
+            _extract(buf, starts, rows, fields, out)
+            lens = _u32(buf, starts + o).astype(np.int64)
+            groups = np.unique(lens)
+            for s in groups.tolist():
+                if groups.size == 1:
+                    _walk(buf, starts, rows, width, items[k + 1 :], o + 4 + s, ros2, out)
+                else:
+                    sel = lens == s
+                    _walk(buf, starts[sel], rows[sel], width, items[k + 1 :], o + 4 + s, ros2, out)
             return
         size = _SIZE[kind]
         n = item[1] if kind == "skip8" else (item[2] if kind == "f8" else 1)
@@ -156,24 +172,46 @@ def _walk(
         if end > width:
             raise _Truncated(int(rows[0]), end, width)
         if kind != "skip8":
-            raw = np.ascontiguousarray(block[:, o:end])
-            dt = {"f8": "<f8", "i1": "i1", "u2": "<u2", "u1": "u1"}[kind]
-            vals = raw.view(dt).reshape(block.shape[0], n)
-            out[item[1]][rows] = vals if n > 1 else vals[:, 0]
+            fields.append((item[1], _DT[kind], n, o))
         off = end
     slack = width - off
     if slack < 0 or slack > (7 if ros2 else 0):
         raise _Truncated(int(rows[0]), off, width)
+    _extract(buf, starts, rows, fields, out)
 
 
-def _header_end(block: np.ndarray, rows: np.ndarray, ros2: bool) -> tuple[np.ndarray, int]:
-    """Stamps [ns] of a block and the offset of the header's frame_id string."""
-    so = 4  # ROS 2: encapsulation(4) sec(i4) nanosec(u4); ROS 1: seq(u4) secs(u4) nsecs(u4)
-    if block.shape[1] < so + 8:
-        raise _Truncated(int(rows[0]), so + 8, block.shape[1])
-    sec = np.ascontiguousarray(block[:, so : so + 4]).view("<i4" if ros2 else "<u4")[:, 0]
-    nsec = _u32(block, so + 4)
-    return sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64), so + 8
+def _extract(
+    buf: np.ndarray,
+    starts: np.ndarray,
+    rows: np.ndarray,
+    fields: list[tuple[str, str, int, int]],
+    out: dict[str, np.ndarray],
+) -> None:
+    """Gather the fields (name, dtype, count, offset in the message): neighbouring fields (gaps
+    under 16 bytes) in one span, each span read through a structured dtype."""
+    spans: list[list[tuple[str, str, int, int]]] = []
+    for f in fields:
+        if spans and f[3] - _end(spans[-1][-1]) < 16:
+            spans[-1].append(f)
+        else:
+            spans.append([f])
+    for span in spans:
+        lo, hi = span[0][3], max(_end(f) for f in span)
+        dt = np.dtype(
+            {
+                "names": [f[0] for f in span],
+                "formats": [(f[1], (f[2],)) if f[2] > 1 else f[1] for f in span],
+                "offsets": [f[3] - lo for f in span],
+                "itemsize": hi - lo,
+            }
+        )
+        rec = _take(buf, starts + lo, hi - lo).view(dt)[:, 0]
+        for f in span:
+            out[f[0]][rows] = rec[f[0]]
+
+
+def _end(f: tuple[str, str, int, int]) -> int:
+    return f[3] + np.dtype(f[1]).itemsize * f[2]
 
 
 def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]:
@@ -182,7 +220,13 @@ def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]
     Raises ``_Truncated`` naming the first message (0-based index into ``raws``) whose bytes do
     not fit the layout, and ``ValueError`` for an encoding other than little-endian CDR.
     """
-    n = len(raws)
+    return decode_buffer(_Raw.of(raws), msgtype, ros2)
+
+
+def decode_buffer(raw: _Raw, msgtype: str, ros2: bool) -> dict[str, np.ndarray]:
+    """``decode`` of the messages ``raw.buf[raw.starts[i] : raw.starts[i] + raw.lens[i]]``."""
+    n = raw.starts.size
+    buf, all_starts, all_lens = raw.buf, raw.starts, raw.lens
     items = _LAYOUTS[msgtype]
     out: dict[str, np.ndarray] = {"stamp_ns": np.zeros(n, np.int64)}
     for it in items:
@@ -192,29 +236,66 @@ def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]
             out[it[1]] = np.zeros(n, {"i1": np.int8, "u2": np.uint16, "u1": np.uint8}[it[0]])
     if n == 0:
         return out
-    lens = np.fromiter(map(len, raws), np.int64, n)
-    for length in np.unique(lens):
-        rows = np.flatnonzero(lens == length)
-        if rows.size == n:
-            buf = b"".join(raws)
-        elif rows.size == 1:
-            buf = raws[int(rows[0])]
-        else:
-            buf = b"".join(operator.itemgetter(*rows.tolist())(raws))
-        block = np.frombuffer(buf, np.uint8).reshape(rows.size, int(length))
+    lengths = np.unique(all_lens)
+    for length in lengths.tolist():
+        rows = np.arange(n) if lengths.size == 1 else np.flatnonzero(all_lens == length)
+        starts = all_starts[rows]
         if ros2:
             if length < 4:
-                raise _Truncated(int(rows[0]), 4, int(length))
-            enc = block[:, :2]
-            if not ((enc[:, 0] == 0) & (enc[:, 1] == 1)).all():
-                bad = int(rows[np.flatnonzero(~((enc[:, 0] == 0) & (enc[:, 1] == 1)))[0]])
-                raise ValueError(
-                    f"{bad}: encapsulation {bytes(block[0, :2]).hex()}, expected little-endian CDR 0001"
-                )
-        stamp, off = _header_end(block, rows, ros2)
-        out["stamp_ns"][rows] = stamp
-        _walk(block, rows, (("str",), *items), off, ros2, out)
+                raise _Truncated(int(rows[0]), 4, length)
+            ok = (buf[starts] == 0) & (buf[starts + 1] == 1)
+            if not ok.all():
+                k = int(np.flatnonzero(~ok)[0])
+                enc = bytes(buf[starts[0] : starts[0] + 2]).hex()
+                raise ValueError(f"{int(rows[k])}: encapsulation {enc}, expected little-endian CDR 0001")
+        so = 4  # ROS 2: encapsulation(4) sec(i4) nanosec(u4); ROS 1: seq(u4) secs(u4) nsecs(u4)
+        if length < so + 8:
+            raise _Truncated(int(rows[0]), so + 8, length)
+        head = _take(buf, starts + so, 8)
+        sec = head[:, :4].copy().view("<i4" if ros2 else "<u4")[:, 0]
+        nsec = head[:, 4:].copy().view("<u4")[:, 0]
+        out["stamp_ns"][rows] = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+        _walk(buf, starts, rows, length, (("str",), *items), so + 8, ros2, out)
     return out
+
+
+class _Raw(NamedTuple):
+    """Raw messages without a bytes object each: message i is ``buf[starts[i]:][:lens[i]]``;
+    ``recv`` their receive times [ns]. ``buf`` is a uint8 array (a memory map of an uncompressed
+    bag, a decompressed chunk, or the concatenation of fetched blobs)."""
+
+    buf: np.ndarray
+    starts: np.ndarray
+    lens: np.ndarray
+    recv: np.ndarray
+
+    @staticmethod
+    def of(raws: Sequence[bytes], recv: np.ndarray | None = None) -> _Raw:
+        lens = np.fromiter(map(len, raws), np.int64, len(raws))
+        starts = np.zeros(lens.size, np.int64)
+        np.cumsum(lens[:-1], out=starts[1:])
+        buf = np.frombuffer(b"".join(raws), np.uint8)
+        return _Raw(buf, starts, lens, np.zeros(lens.size, np.int64) if recv is None else recv)
+
+    def message(self, i: int) -> bytes:
+        s = int(self.starts[i])
+        return bytes(self.buf[s : s + int(self.lens[i])])
+
+    def rows(self, sl: slice) -> _Raw:
+        return _Raw(self.buf, self.starts[sl], self.lens[sl], self.recv[sl])
+
+    @staticmethod
+    def join(parts: Sequence[_Raw]) -> _Raw:
+        """One _Raw of several; their buffers are concatenated unless they are one buffer."""
+        if len(parts) == 1:
+            return parts[0]
+        recv = np.concatenate([p.recv for p in parts])
+        lens = np.concatenate([p.lens for p in parts])
+        if all(p.buf is parts[0].buf for p in parts):
+            return _Raw(parts[0].buf, np.concatenate([p.starts for p in parts]), lens, recv)
+        base = np.cumsum([0] + [p.buf.size for p in parts[:-1]])
+        starts = np.concatenate([p.starts + b for p, b in zip(parts, base.tolist(), strict=True)])
+        return _Raw(np.concatenate([p.buf for p in parts]), starts, lens, recv)
 
 
 # ---- the reader ---------------------------------------------------------------------------------
@@ -337,27 +418,25 @@ class _Bag:
             raise InputError(f"{self.label}: topic {topic} has no messages, expected {types[0]} messages")
         return conns, types[0], count
 
-    def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
-        """Raw messages of a topic in blocks of ``block``: (raw bytes, receive times [ns]), in the
-        bag's order (receive time). A ROS 2 bag of one uncompressed sqlite3 or indexed mcap file is
-        read without rosbags' per-message generator (``_sqlite_source``, ``_mcap_source``)."""
+    def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[_Raw]:
+        """Raw messages of a topic in blocks of ``block``, in the bag's order (receive time). ROS 1
+        bags, and ROS 2 bags of one uncompressed sqlite3 or indexed mcap file, are read without
+        rosbags' per-message generator (``_Ros1Index.source``, ``_sqlite_source``, ``_mcap_source``)."""
         src = self._fast_source(conns)
         self.route = "rosbags messages()" if src is None else src[0]
         batches = src[1] if src is not None else self._generic_source(conns, block)
         done = 0
-        raws: list[bytes] = []
-        recv: list[np.ndarray] = []
+        pending: list[_Raw] = []
         have = 0
         try:
-            for r, t in batches:
-                raws.extend(r)
-                recv.append(t)
-                have += len(r)
+            for part in batches:
+                pending.append(part)
+                have += part.starts.size
                 while have >= block:
-                    rt = np.concatenate(recv)
-                    yield raws[:block], rt[:block]
+                    raw = _Raw.join(pending)
+                    yield raw.rows(slice(0, block))
                     done += block
-                    raws, recv, have = raws[block:], [rt[block:]], have - block
+                    pending, have = [raw.rows(slice(block, None))], have - block
         except InputError:
             raise
         except Exception as err:  # noqa: BLE001 - a truncated or corrupt bag
@@ -366,9 +445,9 @@ class _Bag:
                 f"(truncated or corrupt?): {_why(err)}"
             ) from None
         if have:
-            yield raws, np.concatenate(recv)
+            yield _Raw.join(pending)
 
-    def _generic_source(self, conns: Any, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
+    def _generic_source(self, conns: Any, block: int) -> Iterator[_Raw]:
         gen = self.reader.messages(connections=conns)
         while True:
             raws: list[bytes] = []
@@ -380,11 +459,11 @@ class _Bag:
                     break
             if not raws:
                 return
-            yield raws, np.asarray(recv, np.int64)
+            yield _Raw.of(raws, np.asarray(recv, np.int64))
             if len(raws) < block:
                 return
 
-    def _fast_source(self, conns: Any) -> tuple[str, Iterator[tuple[list[bytes], np.ndarray]]] | None:
+    def _fast_source(self, conns: Any) -> tuple[str, Iterator[_Raw]] | None:
         """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
         if self.ros1 is not None:
             return "ros1 chunk + index records", self.ros1.source(sorted({int(c.id) for c in conns}))
@@ -521,7 +600,7 @@ class _Ros1Index:
     def close(self) -> None:
         self.fh.close()
 
-    def source(self, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+    def source(self, ids: list[int]) -> Iterator[_Raw]:
         chunks = sorted((c for c in self.chunks if any(c[3].get(i) for i in ids)), key=lambda c: c[1])
         if any(b[1] < a[2] for a, b in zip(chunks, chunks[1:], strict=False)):
             raise ValueError("chunks overlap in time (reindex the bag)")
@@ -531,17 +610,23 @@ class _Ros1Index:
 
         idx_dt = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
         fh = self.fh
+        whole = _map(fh)  # uncompressed chunks are read in place
         for pos, _, _, per in chunks:
             fh.seek(pos)
             h = _record_header(fh)
             (n,) = struct.unpack("<I", fh.read(4))
             comp = h.get("compression", b"none").decode()
-            raw = fh.read(n)
-            if len(raw) != n:
+            at = fh.tell()
+            if at + n > whole.size:
                 raise ValueError("chunk cut short")
-            data = (
-                raw if comp == "none" else bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
-            )
+            if comp == "none":
+                buf, base = whole, at
+            else:
+                raw = whole[at : at + n].tobytes()
+                data = bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
+                buf, base = np.frombuffer(data, np.uint8), 0
+            size = n if comp == "none" else buf.size
+            fh.seek(at + n)
             parts = []
             for _ in range(len(per)):
                 ih = _record_header(fh)
@@ -553,25 +638,33 @@ class _Ros1Index:
             t = idx["sec"].astype(np.int64) * 1_000_000_000 + idx["nsec"].astype(np.int64)
             order = np.argsort(t, kind="stable")
             t, off = t[order], idx["off"][order].astype(np.int64)
-            buf = np.frombuffer(data, np.uint8)
-            if off.size and off.max() + 8 > buf.size:
+            if off.size and off.max() + 8 > size:
                 raise ValueError("index points beyond its chunk")
-            hl = buf[off[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
-            if off.size and (off + 8 + hl).max() > buf.size:
+            hl = _u32(buf, base + off).astype(np.int64)
+            if off.size and (off + 8 + hl).max() > size:
                 raise ValueError("message record cut short")
-            dl = buf[(off + 4 + hl)[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
+            dl = _u32(buf, base + off + 4 + hl).astype(np.int64)
             starts = off + 8 + hl
-            if (starts + dl > buf.size).any():
+            if (starts + dl > size).any():
                 raise ValueError("message data cut short")
-            if (
-                off.size
-                and _fields(data[int(off[0]) + 4 : int(off[0]) + 4 + int(hl[0])]).get("op") != b"\x02"
-            ):
-                raise ValueError("index does not point at message data")
-            yield list(map(data.__getitem__, map(slice, starts.tolist(), (starts + dl).tolist()))), t
+            if off.size:
+                o0 = base + int(off[0])
+                if _fields(buf[o0 + 4 : o0 + 4 + int(hl[0])].tobytes()).get("op") != b"\x02":
+                    raise ValueError("index does not point at message data")
+            yield _Raw(buf, base + starts, dl, t)
 
 
-def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+def _map(fh: Any) -> np.ndarray:
+    """The whole file as a read-only uint8 array (a memory map; empty for an empty file)."""
+    import mmap
+
+    fh.seek(0, 2)
+    if fh.tell() == 0:
+        return np.zeros(0, np.uint8)
+    return np.frombuffer(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ), np.uint8)
+
+
+def _sqlite_source(path: Path, ids: list[int]) -> Iterator[_Raw]:
     """rosbag2 sqlite3 storage: ``messages(topic_id, timestamp, data)``, fetched in batches."""
     import sqlite3
 
@@ -583,18 +676,22 @@ def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np
         )
         while rows := cur.fetchmany(1 << 16):
             ts, raws = zip(*rows, strict=True)
-            yield list(raws), np.fromiter(ts, np.int64, len(ts))
+            yield _Raw.of(raws, np.fromiter(ts, np.int64, len(ts)))
     finally:
         con.close()
 
 
-def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[_Raw]:
     """MCAP: per chunk, the channels' message index records (log time, offset) locate the
-    messages in the decompressed chunk; lengths come from the record headers, all in numpy."""
+    messages in the chunk (read in place when uncompressed); lengths come from the record headers,
+    all in numpy."""
+    import zlib
+
     from rosbags.rosbag2.storage_mcap import decompress
 
     rec_dt = np.dtype([("t", "<u8"), ("o", "<u8")])
     with open(path, "rb") as fh:
+        whole = _map(fh)
         for c in chunks:
             parts = []
             for cid in ids:
@@ -613,19 +710,26 @@ def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tupl
             idx = idx[np.argsort(idx["t"], kind="stable")]
             fh.seek(c.chunk_start_offset + 9 + 24)
             (crc,) = struct.unpack("<I", fh.read(4))
-            fh.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
-            data = decompress(fh.read(c.compressed_size), c.compression, c.uncompressed_size, crc)
-            buf = np.frombuffer(data, np.uint8)
+            at = c.chunk_start_offset + 9 + 40 + len(c.compression)
+            if at + c.compressed_size > whole.size:
+                raise ValueError("chunk cut short")
+            if not c.compression and c.compressed_size == c.uncompressed_size:
+                buf, base, size = whole, at, c.uncompressed_size
+                if crc and zlib.crc32(whole[at : at + size].data) != crc:
+                    raise ValueError("Chunk checksum mismatch.")
+            else:
+                data = decompress(
+                    whole[at : at + c.compressed_size].tobytes(), c.compression, c.uncompressed_size, crc
+                )
+                buf, base, size = np.frombuffer(data, np.uint8), 0, len(data)
             o = idx["o"].astype(np.int64)
-            if o.size and (o.max() + 31 > buf.size):
+            if o.size and (o.max() + 31 > size):
                 raise ValueError("message index points beyond its chunk")
-            opc = buf[o]
-            rec_len = buf[o[:, None] + 1 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
-            if (opc != 0x05).any() or (rec_len < 22).any() or (o + 9 + rec_len > buf.size).any():
+            opc = buf[base + o]
+            rec_len = _take(buf, base + o + 1, 8).view("<u8")[:, 0].astype(np.int64)
+            if (opc != 0x05).any() or (rec_len < 22).any() or (o + 9 + rec_len > size).any():
                 raise ValueError("message index does not point at message records")
-            starts = (o + 31).tolist()
-            ends = (o + 9 + rec_len).tolist()
-            yield list(map(data.__getitem__, map(slice, starts, ends))), idx["t"].astype(np.int64)
+            yield _Raw(buf, base + o + 31, rec_len - 22, idx["t"].astype(np.int64))
 
 
 class RosbagReader(BaseReader):
@@ -654,9 +758,9 @@ class RosbagReader(BaseReader):
         conns, msgtype, count = bag.topic(topic, stream, kinds, key)
         first = 0
         last_raw: tuple[bytes, int, dict[str, np.ndarray]] | None = None
-        for raws, recv in bag.raw_blocks(conns, topic, block):
+        for raw in bag.raw_blocks(conns, topic, block):
             try:
-                f = decode(raws, msgtype, bag.ros2)
+                f = decode_buffer(raw, msgtype, bag.ros2)
             except _Truncated as e:
                 what = (
                     f"too short for {msgtype} (truncated, or not this message type)"
@@ -669,12 +773,13 @@ class RosbagReader(BaseReader):
             except ValueError as e:
                 i, _, what = str(e).partition(": ")
                 raise InputError(f"{bag.label}: topic {topic} message {first + int(i) + 1}: {what}") from None
+            n = raw.starts.size
             if first == 0:
-                self._cross_check(bag, topic, msgtype, raws[0], f, 0, 1)
-            last_raw = (raws[-1], len(raws) - 1, f)
-            t_ns = f["stamp_ns"] if self.params.time == "header" else recv
+                self._cross_check(bag, topic, msgtype, raw.message(0), f, 0, 1)
+            last_raw = (raw.message(n - 1), n - 1, f)
+            t_ns = f["stamp_ns"] if self.params.time == "header" else raw.recv
             yield msgtype, f, t_ns, first
-            first += len(raws)
+            first += n
         if last_raw is not None and first > 1:
             self._cross_check(bag, topic, msgtype, last_raw[0], last_raw[2], last_raw[1], first)
 
