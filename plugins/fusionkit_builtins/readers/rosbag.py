@@ -29,6 +29,7 @@ See ``docs/ros.md``.
 
 from __future__ import annotations
 
+import atexit
 import functools
 import struct
 from collections.abc import Iterator, Sequence
@@ -281,7 +282,7 @@ class _Raw(NamedTuple):
         s = int(self.starts[i])
         return bytes(self.buf[s : s + int(self.lens[i])])
 
-    def rows(self, sl: slice) -> _Raw:
+    def rows(self, sl: slice | np.ndarray) -> _Raw:
         return _Raw(self.buf, self.starts[sl], self.lens[sl], self.recv[sl])
 
     @staticmethod
@@ -348,8 +349,8 @@ class _Bag:
 
     def __init__(self, path: Path):
         try:
-            from rosbags.rosbag1 import Reader as Reader1
-            from rosbags.rosbag2 import Reader as Reader2
+            import rosbags.rosbag1  # noqa: F401 - the library's readers (the fallback, the cross-check)
+            import rosbags.rosbag2  # noqa: F401
         except ImportError:  # pragma: no cover - the extra is not installed
             raise InputError(
                 f"{path}: format: rosbag needs the rosbags library: pip install 'fusionkit[ros]'"
@@ -368,31 +369,39 @@ class _Bag:
                 ".db3/.mcap file beside metadata.yaml"
             )
         self.ros2 = bag.is_dir() or bag.suffix != ".bag"
+        self.bag = bag
         self.route = ""
         self.ros1: _Ros1Index | None = None
+        self.sqlite: _Sqlite | None = None
         self.reader: Any = None
         if not self.ros2:
             try:  # rosbags' ROS 1 reader builds a Python object per message when it opens
-                self.ros1 = _Ros1Index(bag)
+                self.ros1 = _cached(_Ros1Index, bag)
                 self.connections: list[Any] = self.ros1.connections
                 return
             except Exception:  # noqa: BLE001,S110 - anything unusual: rosbags reads it (or says why not)
                 self.ros1 = None
-        try:
-            self.reader = Reader2(bag) if self.ros2 else Reader1(bag)
-            self.reader.open()
-        except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
-            raise InputError(f"{path}: cannot open the bag: {_why(err)}") from None
-        self.connections = list(self.reader.connections)
+        else:
+            try:  # rosbags' ROS 2 reader counts the messages of every topic (a table scan) on open
+                sq: _Sqlite = _cached(_Sqlite, bag)
+                self.sqlite = sq
+                self.connections = sq.connections
+                return
+            except Exception:  # noqa: BLE001,S110 - not a plain sqlite3 bag: rosbags reads it
+                self.sqlite = None
+        self.connections = list(self._rosbags().connections)
+
+    def _rosbags(self) -> Any:
+        """rosbags' reader of the bag (opened once per bag and change, see ``_cached``)."""
+        if self.reader is None:
+            try:
+                self.reader = _cached(_open_rosbags, self.bag)
+            except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
+                raise InputError(f"{self.label}: cannot open the bag: {_why(err)}") from None
+        return self.reader
 
     def close(self) -> None:
-        try:
-            if self.ros1 is not None:
-                self.ros1.close()
-            if self.reader is not None:
-                self.reader.close()
-        except Exception:  # noqa: BLE001,S110 - closing a broken bag
-            pass
+        """Nothing to do: the opened bag stays in ``_cached`` for the other streams of the run."""
 
     def topic(self, topic: str, stream: str, accepted: tuple[str, ...], key: str) -> tuple[Any, str, int]:
         """The connections, message type and message count of ``topic``; errors name what is there."""
@@ -448,7 +457,11 @@ class _Bag:
             yield _Raw.join(pending)
 
     def _generic_source(self, conns: Any, block: int) -> Iterator[_Raw]:
-        gen = self.reader.messages(connections=conns)
+        reader = self._rosbags()
+        if self.ros1 is not None or self.sqlite is not None:  # connections of rosbags' own opening
+            wanted = {(c.topic, c.msgtype) for c in conns}
+            conns = [c for c in reader.connections if (c.topic, c.msgtype) in wanted]
+        gen = reader.messages(connections=conns)
         while True:
             raws: list[bytes] = []
             recv: list[int] = []
@@ -467,6 +480,8 @@ class _Bag:
         """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
         if self.ros1 is not None:
             return "ros1 chunk + index records", self.ros1.source(sorted({int(c.id) for c in conns}))
+        if self.sqlite is not None:
+            return "sqlite3 bulk query", self.sqlite.source(sorted({int(c.id) for c in conns}))
         if not self.ros2:
             return None
         top = getattr(self.reader, "storage", None)
@@ -496,6 +511,121 @@ class _Bag:
         if self.ros2:
             return _typestore(True).deserialize_cdr(raw, msgtype)
         return _typestore(False).deserialize_ros1(raw, msgtype)
+
+
+#: Opened bags (``_Ros1Index``, ``_Sqlite``, rosbags' readers) by opener, path and the files'
+#: size and mtime: the streams of one run read the same bag, which is opened (its index parsed)
+#: once. A changed file is opened again; the least recently used bag beyond ``_KEEP`` is closed.
+_OPENED: dict[tuple[Any, ...], Any] = {}
+_KEEP = 2
+
+
+def _signature(bag: Path) -> tuple[Any, ...]:
+    files = sorted(bag.iterdir()) if bag.is_dir() else [bag]
+    stats = tuple((f.name, st.st_size, st.st_mtime_ns) for f in files if f.is_file() for st in [f.stat()])
+    return (str(bag.resolve()), stats)
+
+
+def _cached(opener: Any, bag: Path) -> Any:
+    sig = _signature(bag)
+    key = (opener, sig)
+    hit = _OPENED.pop(key, None)
+    if hit is None:
+        for k in [k for k in _OPENED if k[0] is opener and k[1][0] == sig[0]]:
+            _close(_OPENED.pop(k))  # the same bag, changed since
+        hit = opener(bag)
+    _OPENED[key] = hit
+    while len(_OPENED) > _KEEP:
+        _close(_OPENED.pop(next(iter(_OPENED))))
+    return hit
+
+
+def _close(opened: Any) -> None:
+    try:
+        opened.close()
+    except Exception:  # noqa: BLE001,S110 - closing a broken bag
+        pass
+
+
+def release() -> None:
+    """Close every bag kept open for the streams of a run (also done at exit)."""
+    while _OPENED:
+        _close(_OPENED.popitem()[1])
+
+
+atexit.register(release)
+
+
+def _open_rosbags(bag: Path) -> Any:
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag2 import Reader as Reader2
+
+    reader = Reader2(bag) if bag.is_dir() else Reader1(bag)
+    reader.open()
+    return reader
+
+
+class _Sqlite:
+    """A ROS 2 bag of one uncompressed sqlite3 file: topics from its tables, message counts from
+    metadata.yaml. Its messages are fetched in one ordered scan of the message table for all
+    topics of the types this reader decodes, and handed out topic by topic (``source``)."""
+
+    def __init__(self, bag: Path):
+        import sqlite3
+
+        import yaml
+
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        info = yaml.load((bag / "metadata.yaml").read_text(), Loader=loader)["rosbag2_bagfile_information"]  # noqa: S506
+        files = info["relative_file_paths"]
+        if info.get("storage_identifier") != "sqlite3" or info.get("compression_mode") or len(files) != 1:
+            raise ValueError("not one uncompressed sqlite3 file")
+        self.path = bag / files[0]
+        topics = info["topics_with_message_count"]
+        counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
+        if not self.path.is_file() or not all(counts.values()):
+            raise ValueError("no storage file, or a topic counted 0")
+        con = sqlite3.connect(f"file:{self.path}?mode=ro&immutable=1", uri=True)
+        try:
+            rows = con.execute("SELECT id, name, type, serialization_format FROM topics").fetchall()
+        finally:
+            con.close()
+        if any(r[3] != "cdr" for r in rows) or len({r[1] for r in rows}) != len(rows):
+            raise ValueError("a topic not in CDR, or twice")
+        self.connections = [_Conn(int(i), name, typ, counts[name]) for i, name, typ, _ in rows]
+        self.fetched: dict[int, _Raw] = {}
+
+    def close(self) -> None:
+        self.fetched.clear()
+
+    def source(self, ids: list[int]) -> Iterator[_Raw]:
+        if len(ids) != 1:
+            yield from _sqlite_source(self.path, ids)
+            return
+        if ids[0] not in self.fetched:
+            self._scan(ids[0])
+        yield self.fetched.pop(ids[0])  # handed out once: the memory goes with the stream
+
+    def _scan(self, want: int) -> None:
+        import sqlite3
+
+        ids = sorted({c.id for c in self.connections if c.msgtype in _LAYOUTS} | {want})
+        con = sqlite3.connect(f"file:{self.path}?mode=ro&immutable=1", uri=True)
+        try:
+            q = ",".join("?" * len(ids))
+            rows = con.execute(
+                f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({q}) ORDER BY timestamp",
+                ids,
+            ).fetchall()
+        finally:
+            con.close()
+        n = len(rows)
+        tid, ts, data = zip(*rows, strict=True) if rows else ((), (), ())
+        del rows
+        raw = _Raw.of(data, np.fromiter(ts, np.int64, n))
+        del data
+        topic = np.fromiter(tid, np.int64, n)
+        self.fetched = {i: raw.rows(np.flatnonzero(topic == i)) for i in ids}
 
 
 @functools.lru_cache(maxsize=2)
