@@ -5,8 +5,9 @@ native CSV files it came from (the frame conversions are exact sign flips and ax
 must the drive_0708 excerpt; the fast numpy decoding equals rosbags' deserialisation of every
 message; gravity and a left turn have known signs in FRD; broken bags stop with one golden line.
 
-Run ``python tests/readers/test_readers_rosbag.py --bench [--minutes 60]`` for the read rate of a
-simulated 1 h drive (100 Hz IMU, 1 Hz NavSatFix + velocity, 10 Hz odometry) in each bag storage.
+Run ``python tests/readers/test_readers_rosbag.py --bench [--minutes 60] [--repeat 3]`` for the read
+rate of a simulated 1 h drive (100 Hz IMU, 1 Hz NavSatFix + velocity, 10 Hz odometry) in each bag
+storage.
 """
 
 from __future__ import annotations
@@ -667,10 +668,24 @@ def test_cli_exit_2_one_line(small_bag: Path, tmp_path: Path, capsys: pytest.Cap
 
 
 # ---- the read-rate benchmark (not a test) ---------------------------------------------------------
-def _bench(minutes: float, out: Path) -> None:
+def _bench(minutes: float, out: Path, repeat: int) -> None:
     """Write a simulated drive of ``minutes`` to each storage (kept for the next call); time
-    reading the imu, gps (+ velocity) and odometer streams, wall clock and CPU time."""
+    reading the imu, gps (+ velocity) and odometer streams, wall clock and CPU time, ``repeat``
+    times per storage. Importing rosbags and building its type stores (once per process, for
+    the first/last-message cross-check) is timed apart."""
+    from fusionkit_builtins.readers import rosbag as rb
+
     from fusionkit.sim.simulate import write_streaming
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    import rosbags.rosbag1  # noqa: F401
+    import rosbags.rosbag2  # noqa: F401
+
+    rb._typestore(True), rb._typestore(False)
+    print(
+        f"once per process: rosbags import + type stores {time.perf_counter() - t0:.2f} s wall, "
+        f"{time.process_time() - c0:.2f} s CPU"
+    )
 
     drive = out / "drive"
     scenario = ROOT / "configs" / "scenarios" / "long_1h.yaml"
@@ -689,24 +704,26 @@ def _bench(minutes: float, out: Path) -> None:
             t0 = time.perf_counter()
             bag = write_bag(out / f"bench_{storage}", storage, topics)
             print(f"{storage}: wrote {n} messages in {time.perf_counter() - t0:.1f} s")
-        t0, c0 = time.perf_counter(), time.process_time()
-        got = 0
-        for b in RosbagReader(RosbagParams(topic="/imu/data")).iter_blocks(bag, "imu"):
-            got += len(b)
-        got += (
-            len(RosbagReader(RosbagParams(topic="/fix", velocity_topic="/fix_velocity")).read(bag, "gps")) * 2
-        )
-        got += len(RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer"))
-        dt, cpu = time.perf_counter() - t0, time.process_time() - c0
-        print(
-            f"{storage}: read {got} messages in {dt:.2f} s wall = {got / dt / 1e3:.0f} k messages/s; "
-            f"{cpu:.2f} s CPU = {got / cpu / 1e3:.0f} k messages/s of CPU time",
-            flush=True,
-        )
+        for _ in range(repeat):
+            rb.release()  # every run opens the bag afresh
+            t0, c0 = time.perf_counter(), time.process_time()
+            got = 0
+            for b in RosbagReader(RosbagParams(topic="/imu/data")).iter_blocks(bag, "imu"):
+                got += len(b)
+            gps = RosbagReader(RosbagParams(topic="/fix", velocity_topic="/fix_velocity")).read(bag, "gps")
+            got += len(gps) * 2
+            got += len(RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer"))
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            print(
+                f"{storage}: read {got} messages in {dt:.2f} s wall = {got / dt / 1e3:.0f} k messages/s; "
+                f"{cpu:.2f} s CPU = {got / cpu / 1e3:.0f} k messages/s of CPU time",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
     if "--bench" in sys.argv:
         mins = float(sys.argv[sys.argv.index("--minutes") + 1]) if "--minutes" in sys.argv else 60.0
         where = sys.argv[sys.argv.index("--out") + 1] if "--out" in sys.argv else tempfile.gettempdir()
-        _bench(mins, Path(where) / "fusionkit_rosbench")
+        reps = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 3
+        _bench(mins, Path(where) / "fusionkit_rosbench", reps)

@@ -674,6 +674,9 @@ def _ros_type(name: str) -> str:
     return name if "/msg/" in name or not pkg else f"{pkg}/msg/{typ}"
 
 
+_IDX_DT = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
+
+
 class _Ros1Index:
     """A ROS 1 (v2.0) bag's connections and chunk index, read with a few records per chunk.
 
@@ -726,9 +729,29 @@ class _Ros1Index:
                 counts[c] = counts.get(c, 0) + k
             self.chunks.append((pos, t0[0] * 10**9 + t0[1], t1[0] * 10**9 + t1[1], per))
         self.connections = [_Conn(c, t, m, counts.get(c, 0)) for c, (t, m) in conns.items()]
+        self._chunks_read: dict[int, tuple[str, int, int, dict[int, np.ndarray]]] = {}
 
     def close(self) -> None:
         self.fh.close()
+
+    def _chunk(self, pos: int, n_conns: int) -> tuple[str, int, int, dict[int, np.ndarray]]:
+        """A chunk's compression, data position and size, and its index data records by
+        connection (parsed once per opened bag: every stream of a run reads the same chunks)."""
+        got = self._chunks_read.get(pos)
+        if got is None:
+            fh = self.fh
+            fh.seek(pos)
+            h = _record_header(fh)
+            (n,) = struct.unpack("<I", fh.read(4))
+            at = fh.tell()
+            fh.seek(at + n)
+            index: dict[int, np.ndarray] = {}
+            for _ in range(n_conns):
+                ih = _record_header(fh)
+                (m,) = struct.unpack("<I", fh.read(4))
+                index[struct.unpack("<I", ih["conn"])[0]] = np.frombuffer(fh.read(m), _IDX_DT)
+            got = self._chunks_read[pos] = (h.get("compression", b"none").decode(), at, n, index)
+        return got
 
     def source(self, ids: list[int]) -> Iterator[_Raw]:
         chunks = sorted((c for c in self.chunks if any(c[3].get(i) for i in ids)), key=lambda c: c[1])
@@ -738,15 +761,9 @@ class _Ros1Index:
 
         import lz4.frame
 
-        idx_dt = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
-        fh = self.fh
-        whole = _map(fh)  # uncompressed chunks are read in place
+        whole = _map(self.fh)  # uncompressed chunks are read in place
         for pos, _, _, per in chunks:
-            fh.seek(pos)
-            h = _record_header(fh)
-            (n,) = struct.unpack("<I", fh.read(4))
-            comp = h.get("compression", b"none").decode()
-            at = fh.tell()
+            comp, at, n, index = self._chunk(pos, len(per))
             if at + n > whole.size:
                 raise ValueError("chunk cut short")
             if comp == "none":
@@ -756,14 +773,7 @@ class _Ros1Index:
                 data = bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
                 buf, base = np.frombuffer(data, np.uint8), 0
             size = n if comp == "none" else buf.size
-            fh.seek(at + n)
-            parts = []
-            for _ in range(len(per)):
-                ih = _record_header(fh)
-                (m,) = struct.unpack("<I", fh.read(4))
-                body = fh.read(m)
-                if struct.unpack("<I", ih["conn"])[0] in ids:
-                    parts.append(np.frombuffer(body, idx_dt))
+            parts = [index[i] for i in ids if i in index]
             idx = np.concatenate(parts)
             t = idx["sec"].astype(np.int64) * 1_000_000_000 + idx["nsec"].astype(np.int64)
             order = np.argsort(t, kind="stable")
