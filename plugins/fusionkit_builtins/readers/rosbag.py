@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import Field
 
 from fusionkit.errors import InputError
@@ -118,8 +119,8 @@ class _Truncated(Exception):
 
 def _take(buf: np.ndarray, pos: np.ndarray, nbytes: int) -> np.ndarray:
     """The ``nbytes`` bytes at each of the positions ``pos`` of ``buf`` (uint8): a contiguous
-    (len(pos), nbytes) uint8 array, gathered in one numpy call."""
-    return np.take(buf, pos[:, None] + np.arange(nbytes))
+    (len(pos), nbytes) uint8 array, gathered in one numpy call (rows of a sliding-window view)."""
+    return sliding_window_view(buf, nbytes)[pos]
 
 
 def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
