@@ -18,10 +18,12 @@ Frames: ROS bodies are FLU and ROS worlds ENU (REP-103, REP-105); the reader con
 fusionkit's FRD body and NED world, so ``mounting_rpy_deg`` (applied by the pipeline after the
 reader) describes the rotation from the *FRD version* of the ROS sensor frame to the vehicle.
 
-Speed: the messages' raw bytes are read in bulk (a ROS 2 sqlite3 query, the mcap message index,
-the ROS 1 chunk index; rosbags' ``messages()`` for anything else) and never deserialised one by
-one; the fixed-layout fields are decoded with numpy for all messages of one layout at once (CDR
-alignment for ROS 2, packed for ROS 1). The first and last message of each topic are also deserialised by
+Speed: the messages' raw bytes are located in bulk (the ROS 1 chunk index, the mcap message
+index -- uncompressed chunks read in place from a memory map --, one ordered sqlite3 query for all
+topics; rosbags' ``messages()`` for anything else) and never deserialised one by one, nor copied
+into a bytes object each; the fixed-layout fields are decoded with numpy for all messages of one
+layout at once (CDR alignment for ROS 2, packed for ROS 1). A bag is opened once for the streams
+of a run (``_cached``). The first and last message of each topic are also deserialised by
 ``rosbags`` and compared with the fast decoding (a mismatch is an error, never a silent result).
 
 See ``docs/ros.md``.
