@@ -835,6 +835,8 @@ def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[_Raw
     rec_dt = np.dtype([("t", "<u8"), ("o", "<u8")])
     with open(path, "rb") as fh:
         whole = _map(fh)
+        pending: list[tuple[np.ndarray, np.ndarray, int]] = []
+        have = 0
         for c in chunks:
             parts = []
             for cid in ids:
@@ -856,23 +858,44 @@ def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[_Raw
             at = c.chunk_start_offset + 9 + 40 + len(c.compression)
             if at + c.compressed_size > whole.size:
                 raise ValueError("chunk cut short")
+            o = idx["o"].astype(np.int64)
+            t = idx["t"].astype(np.int64)
             if not c.compression and c.compressed_size == c.uncompressed_size:
-                buf, base, size = whole, at, c.uncompressed_size
+                size = c.uncompressed_size
                 if crc and zlib.crc32(whole[at : at + size].data) != crc:
                     raise ValueError("Chunk checksum mismatch.")
-            else:
-                data = decompress(
-                    whole[at : at + c.compressed_size].tobytes(), c.compression, c.uncompressed_size, crc
-                )
-                buf, base, size = np.frombuffer(data, np.uint8), 0, len(data)
-            o = idx["o"].astype(np.int64)
+                if o.size and (o.max() + 31 > size):
+                    raise ValueError("message index points beyond its chunk")
+                pending.append((at + o, t, at + size))  # read in place, checked together
+                have += o.size
+                if have >= 1 << 16:
+                    yield _mcap_records(whole, pending)
+                    pending, have = [], 0
+                continue
+            if pending:
+                yield _mcap_records(whole, pending)
+                pending, have = [], 0
+            data = decompress(
+                whole[at : at + c.compressed_size].tobytes(), c.compression, c.uncompressed_size, crc
+            )
+            buf, size = np.frombuffer(data, np.uint8), len(data)
             if o.size and (o.max() + 31 > size):
                 raise ValueError("message index points beyond its chunk")
-            opc = buf[base + o]
-            rec_len = _take(buf, base + o + 1, 8).view("<u8")[:, 0].astype(np.int64)
-            if (opc != 0x05).any() or (rec_len < 22).any() or (o + 9 + rec_len > size).any():
-                raise ValueError("message index does not point at message records")
-            yield _Raw(buf, base + o + 31, rec_len - 22, idx["t"].astype(np.int64))
+            yield _mcap_records(buf, [(o, t, size)])
+        if pending:
+            yield _mcap_records(whole, pending)
+
+
+def _mcap_records(buf: np.ndarray, parts: list[tuple[np.ndarray, np.ndarray, int]]) -> _Raw:
+    """Message records at positions ``pos`` of ``buf`` (each part: positions, log times, the end
+    of its chunk in ``buf``): their data as a _Raw, after checking opcode and length."""
+    pos = np.concatenate([p[0] for p in parts])
+    end = np.repeat([p[2] for p in parts], [p[0].size for p in parts])
+    opc = buf[pos]
+    rec_len = _take(buf, pos + 1, 8).view("<u8")[:, 0].astype(np.int64)
+    if (opc != 0x05).any() or (rec_len < 22).any() or (pos + 9 + rec_len > end).any():
+        raise ValueError("message index does not point at message records")
+    return _Raw(buf, pos + 31, rec_len - 22, np.concatenate([p[1] for p in parts]))
 
 
 class RosbagReader(BaseReader):
