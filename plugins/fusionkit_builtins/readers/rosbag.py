@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import atexit
 import functools
+import os
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -526,7 +527,7 @@ _KEEP = 2
 def _signature(bag: Path) -> tuple[Any, ...]:
     files = sorted(bag.iterdir()) if bag.is_dir() else [bag]
     stats = tuple((f.name, st.st_size, st.st_mtime_ns) for f in files if f.is_file() for st in [f.stat()])
-    return (str(bag.resolve()), stats)
+    return (str(bag.resolve()), stats, os.getpid())  # a forked worker opens its own
 
 
 def _cached(opener: Any, bag: Path) -> Any:
