@@ -13,6 +13,7 @@ storage.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -331,6 +332,40 @@ def test_bulk_raw_reads_equal_rosbags_messages(
         np.testing.assert_array_equal(fast[k].t, slow[k].t)
         for c in fast[k].columns:
             np.testing.assert_array_equal(fast[k].columns[c], slow[k].columns[c])
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_a_bag_is_opened_once_for_the_streams_of_a_run(
+    storage: str, drive_bag: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The streams of one run share one opening of the bag; a changed file is opened again."""
+    from fusionkit_builtins.readers import rosbag as rb
+
+    bag = drive_bag(storage)
+    opened: list[Any] = []
+    real = rb._cached
+
+    def counting(opener: Any, path: Path) -> Any:
+        n = len(rb._OPENED)
+        got = real(opener, path)
+        if len(rb._OPENED) > n or got not in opened:
+            opened.append(got)
+        return got
+
+    monkeypatch.setattr(rb, "_cached", counting)
+    rb.release()
+    imu = RosbagReader(RosbagParams(topic="/imu/data", instantaneous=False)).read(bag, "imu")
+    gps = RosbagReader(RosbagParams(topic="/fix", velocity_topic="/fix_velocity")).read(bag, "gps")
+    odo = RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer")
+    assert len(opened) == 1 and len(imu) > 0 and len(gps) > 0 and len(odo) > 0
+    again = RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer")  # sqlite3: a second scan
+    np.testing.assert_array_equal(again.columns["speed_mps"], odo.columns["speed_mps"])
+    f = bag if storage == "ros1" else next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
+    st = f.stat()
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns + 1))
+    RosbagReader(RosbagParams(topic="/odom")).read(bag, "odometer")
+    assert len(opened) == 2
+    rb.release()
 
 
 def test_drive_0708_excerpt_as_a_bag_gives_the_same_trajectory(tmp_path: Path) -> None:
