@@ -18,10 +18,12 @@ Frames: ROS bodies are FLU and ROS worlds ENU (REP-103, REP-105); the reader con
 fusionkit's FRD body and NED world, so ``mounting_rpy_deg`` (applied by the pipeline after the
 reader) describes the rotation from the *FRD version* of the ROS sensor frame to the vehicle.
 
-Speed: the messages' raw bytes are read in bulk (a ROS 2 sqlite3 query, the mcap message index,
-the ROS 1 chunk index; rosbags' ``messages()`` for anything else) and never deserialised one by
-one; the fixed-layout fields are decoded with numpy for all messages of one layout at once (CDR
-alignment for ROS 2, packed for ROS 1). The first and last message of each topic are also deserialised by
+Speed: the messages' raw bytes are located in bulk (the ROS 1 chunk index, the mcap message
+index -- uncompressed chunks read in place from a memory map --, one ordered sqlite3 query for all
+topics; rosbags' ``messages()`` for anything else) and never deserialised one by one, nor copied
+into a bytes object each; the fixed-layout fields are decoded with numpy for all messages of one
+layout at once (CDR alignment for ROS 2, packed for ROS 1). A bag is opened once for the streams
+of a run (``_cached``). The first and last message of each topic are also deserialised by
 ``rosbags`` and compared with the fast decoding (a mismatch is an error, never a silent result).
 
 See ``docs/ros.md``.
@@ -29,14 +31,16 @@ See ``docs/ros.md``.
 
 from __future__ import annotations
 
+import atexit
 import functools
-import operator
+import os
 import struct
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from pydantic import Field
 
 from fusionkit.errors import InputError
@@ -116,21 +120,32 @@ class _Truncated(Exception):
         self.row, self.need, self.have = row, need, have
 
 
-def _u32(block: np.ndarray, off: int) -> np.ndarray:
-    return np.ascontiguousarray(block[:, off : off + 4]).view("<u4")[:, 0]
+def _take(buf: np.ndarray, pos: np.ndarray, nbytes: int) -> np.ndarray:
+    """The ``nbytes`` bytes at each of the positions ``pos`` of ``buf`` (uint8): a contiguous
+    (len(pos), nbytes) uint8 array, gathered in one numpy call (rows of a sliding-window view)."""
+    return sliding_window_view(buf, nbytes)[pos]
+
+
+def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return _take(buf, pos, 4).view("<u4")[:, 0]
+
+
+_DT = {"f8": "<f8", "i1": "i1", "u2": "<u2", "u1": "u1"}
 
 
 def _walk(
-    block: np.ndarray,
+    buf: np.ndarray,
+    starts: np.ndarray,
     rows: np.ndarray,
+    width: int,
     items: Sequence[Item],
     off: int,
     ros2: bool,
     out: dict[str, np.ndarray],
 ) -> None:
-    """Decode ``items`` from offset ``off`` of every row of ``block`` (messages of one length);
-    a string splits the rows by its length (the offsets after it depend on it)."""
-    width = block.shape[1]
+    """Decode ``items`` from offset ``off`` of the messages at ``starts`` of ``buf`` (all ``width``
+    bytes long; ``rows`` of the output); a string splits them by its length (the offsets after it
+    depend on it). Only the bytes of the wanted fields are gathered (``_extract``)."""
 
     def aligned(o: int, size: int) -> int:
         if not ros2:
@@ -138,16 +153,22 @@ def _walk(
         rel = o - 4  # CDR aligns relative to the end of the 4-byte encapsulation header
         return 4 + (rel + size - 1) // size * size
 
+    fields: list[tuple[str, str, int, int]] = []  # name, dtype, count, offset
     for k, item in enumerate(items):
         kind = item[0]
         if kind == "str":
             o = aligned(off, 4)
             if o + 4 > width:
                 raise _Truncated(int(rows[0]), o + 4, width)
-            lens = _u32(block, o).astype(np.int64)
-            for s in np.unique(lens):
-                sel = lens == s
-                _walk(block[sel], rows[sel], items[k + 1 :], o + 4 + int(s), ros2, out)
+            _extract(buf, starts, rows, fields, out)
+            lens = _u32(buf, starts + o).astype(np.int64)
+            groups = np.unique(lens)
+            for s in groups.tolist():
+                if groups.size == 1:
+                    _walk(buf, starts, rows, width, items[k + 1 :], o + 4 + s, ros2, out)
+                else:
+                    sel = lens == s
+                    _walk(buf, starts[sel], rows[sel], width, items[k + 1 :], o + 4 + s, ros2, out)
             return
         size = _SIZE[kind]
         n = item[1] if kind == "skip8" else (item[2] if kind == "f8" else 1)
@@ -156,24 +177,46 @@ def _walk(
         if end > width:
             raise _Truncated(int(rows[0]), end, width)
         if kind != "skip8":
-            raw = np.ascontiguousarray(block[:, o:end])
-            dt = {"f8": "<f8", "i1": "i1", "u2": "<u2", "u1": "u1"}[kind]
-            vals = raw.view(dt).reshape(block.shape[0], n)
-            out[item[1]][rows] = vals if n > 1 else vals[:, 0]
+            fields.append((item[1], _DT[kind], n, o))
         off = end
     slack = width - off
     if slack < 0 or slack > (7 if ros2 else 0):
         raise _Truncated(int(rows[0]), off, width)
+    _extract(buf, starts, rows, fields, out)
 
 
-def _header_end(block: np.ndarray, rows: np.ndarray, ros2: bool) -> tuple[np.ndarray, int]:
-    """Stamps [ns] of a block and the offset of the header's frame_id string."""
-    so = 4  # ROS 2: encapsulation(4) sec(i4) nanosec(u4); ROS 1: seq(u4) secs(u4) nsecs(u4)
-    if block.shape[1] < so + 8:
-        raise _Truncated(int(rows[0]), so + 8, block.shape[1])
-    sec = np.ascontiguousarray(block[:, so : so + 4]).view("<i4" if ros2 else "<u4")[:, 0]
-    nsec = _u32(block, so + 4)
-    return sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64), so + 8
+def _extract(
+    buf: np.ndarray,
+    starts: np.ndarray,
+    rows: np.ndarray,
+    fields: list[tuple[str, str, int, int]],
+    out: dict[str, np.ndarray],
+) -> None:
+    """Gather the fields (name, dtype, count, offset in the message): neighbouring fields (gaps
+    under 16 bytes) in one span, each span read through a structured dtype."""
+    spans: list[list[tuple[str, str, int, int]]] = []
+    for f in fields:
+        if spans and f[3] - _end(spans[-1][-1]) < 16:
+            spans[-1].append(f)
+        else:
+            spans.append([f])
+    for span in spans:
+        lo, hi = span[0][3], max(_end(f) for f in span)
+        dt = np.dtype(
+            {
+                "names": [f[0] for f in span],
+                "formats": [(f[1], (f[2],)) if f[2] > 1 else f[1] for f in span],
+                "offsets": [f[3] - lo for f in span],
+                "itemsize": hi - lo,
+            }
+        )
+        rec = _take(buf, starts + lo, hi - lo).view(dt)[:, 0]
+        for f in span:
+            out[f[0]][rows] = rec[f[0]]
+
+
+def _end(f: tuple[str, str, int, int]) -> int:
+    return f[3] + np.dtype(f[1]).itemsize * f[2]
 
 
 def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]:
@@ -182,7 +225,13 @@ def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]
     Raises ``_Truncated`` naming the first message (0-based index into ``raws``) whose bytes do
     not fit the layout, and ``ValueError`` for an encoding other than little-endian CDR.
     """
-    n = len(raws)
+    return decode_buffer(_Raw.of(raws), msgtype, ros2)
+
+
+def decode_buffer(raw: _Raw, msgtype: str, ros2: bool) -> dict[str, np.ndarray]:
+    """``decode`` of the messages ``raw.buf[raw.starts[i] : raw.starts[i] + raw.lens[i]]``."""
+    n = raw.starts.size
+    buf, all_starts, all_lens = raw.buf, raw.starts, raw.lens
     items = _LAYOUTS[msgtype]
     out: dict[str, np.ndarray] = {"stamp_ns": np.zeros(n, np.int64)}
     for it in items:
@@ -192,29 +241,66 @@ def decode(raws: list[bytes], msgtype: str, ros2: bool) -> dict[str, np.ndarray]
             out[it[1]] = np.zeros(n, {"i1": np.int8, "u2": np.uint16, "u1": np.uint8}[it[0]])
     if n == 0:
         return out
-    lens = np.fromiter(map(len, raws), np.int64, n)
-    for length in np.unique(lens):
-        rows = np.flatnonzero(lens == length)
-        if rows.size == n:
-            buf = b"".join(raws)
-        elif rows.size == 1:
-            buf = raws[int(rows[0])]
-        else:
-            buf = b"".join(operator.itemgetter(*rows.tolist())(raws))
-        block = np.frombuffer(buf, np.uint8).reshape(rows.size, int(length))
+    lengths = np.unique(all_lens)
+    for length in lengths.tolist():
+        rows = np.arange(n) if lengths.size == 1 else np.flatnonzero(all_lens == length)
+        starts = all_starts[rows]
         if ros2:
             if length < 4:
-                raise _Truncated(int(rows[0]), 4, int(length))
-            enc = block[:, :2]
-            if not ((enc[:, 0] == 0) & (enc[:, 1] == 1)).all():
-                bad = int(rows[np.flatnonzero(~((enc[:, 0] == 0) & (enc[:, 1] == 1)))[0]])
-                raise ValueError(
-                    f"{bad}: encapsulation {bytes(block[0, :2]).hex()}, expected little-endian CDR 0001"
-                )
-        stamp, off = _header_end(block, rows, ros2)
-        out["stamp_ns"][rows] = stamp
-        _walk(block, rows, (("str",), *items), off, ros2, out)
+                raise _Truncated(int(rows[0]), 4, length)
+            ok = (buf[starts] == 0) & (buf[starts + 1] == 1)
+            if not ok.all():
+                k = int(np.flatnonzero(~ok)[0])
+                enc = bytes(buf[starts[0] : starts[0] + 2]).hex()
+                raise ValueError(f"{int(rows[k])}: encapsulation {enc}, expected little-endian CDR 0001")
+        so = 4  # ROS 2: encapsulation(4) sec(i4) nanosec(u4); ROS 1: seq(u4) secs(u4) nsecs(u4)
+        if length < so + 8:
+            raise _Truncated(int(rows[0]), so + 8, length)
+        head = _take(buf, starts + so, 8)
+        sec = head[:, :4].copy().view("<i4" if ros2 else "<u4")[:, 0]
+        nsec = head[:, 4:].copy().view("<u4")[:, 0]
+        out["stamp_ns"][rows] = sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
+        _walk(buf, starts, rows, length, (("str",), *items), so + 8, ros2, out)
     return out
+
+
+class _Raw(NamedTuple):
+    """Raw messages without a bytes object each: message i is ``buf[starts[i]:][:lens[i]]``;
+    ``recv`` their receive times [ns]. ``buf`` is a uint8 array (a memory map of an uncompressed
+    bag, a decompressed chunk, or the concatenation of fetched blobs)."""
+
+    buf: np.ndarray
+    starts: np.ndarray
+    lens: np.ndarray
+    recv: np.ndarray
+
+    @staticmethod
+    def of(raws: Sequence[bytes], recv: np.ndarray | None = None) -> _Raw:
+        lens = np.fromiter(map(len, raws), np.int64, len(raws))
+        starts = np.zeros(lens.size, np.int64)
+        np.cumsum(lens[:-1], out=starts[1:])
+        buf = np.frombuffer(b"".join(raws), np.uint8)
+        return _Raw(buf, starts, lens, np.zeros(lens.size, np.int64) if recv is None else recv)
+
+    def message(self, i: int) -> bytes:
+        s = int(self.starts[i])
+        return bytes(self.buf[s : s + int(self.lens[i])])
+
+    def rows(self, sl: slice | np.ndarray) -> _Raw:
+        return _Raw(self.buf, self.starts[sl], self.lens[sl], self.recv[sl])
+
+    @staticmethod
+    def join(parts: Sequence[_Raw]) -> _Raw:
+        """One _Raw of several; their buffers are concatenated unless they are one buffer."""
+        if len(parts) == 1:
+            return parts[0]
+        recv = np.concatenate([p.recv for p in parts])
+        lens = np.concatenate([p.lens for p in parts])
+        if all(p.buf is parts[0].buf for p in parts):
+            return _Raw(parts[0].buf, np.concatenate([p.starts for p in parts]), lens, recv)
+        base = np.cumsum([0] + [p.buf.size for p in parts[:-1]])
+        starts = np.concatenate([p.starts + b for p, b in zip(parts, base.tolist(), strict=True)])
+        return _Raw(np.concatenate([p.buf for p in parts]), starts, lens, recv)
 
 
 # ---- the reader ---------------------------------------------------------------------------------
@@ -267,8 +353,8 @@ class _Bag:
 
     def __init__(self, path: Path):
         try:
-            from rosbags.rosbag1 import Reader as Reader1
-            from rosbags.rosbag2 import Reader as Reader2
+            import rosbags.rosbag1  # noqa: F401 - the library's readers (the fallback, the cross-check)
+            import rosbags.rosbag2  # noqa: F401
         except ImportError:  # pragma: no cover - the extra is not installed
             raise InputError(
                 f"{path}: format: rosbag needs the rosbags library: pip install 'fusionkit[ros]'"
@@ -287,31 +373,39 @@ class _Bag:
                 ".db3/.mcap file beside metadata.yaml"
             )
         self.ros2 = bag.is_dir() or bag.suffix != ".bag"
+        self.bag = bag
         self.route = ""
         self.ros1: _Ros1Index | None = None
+        self.sqlite: _Sqlite | None = None
         self.reader: Any = None
         if not self.ros2:
             try:  # rosbags' ROS 1 reader builds a Python object per message when it opens
-                self.ros1 = _Ros1Index(bag)
+                self.ros1 = _cached(_Ros1Index, bag)
                 self.connections: list[Any] = self.ros1.connections
                 return
             except Exception:  # noqa: BLE001,S110 - anything unusual: rosbags reads it (or says why not)
                 self.ros1 = None
-        try:
-            self.reader = Reader2(bag) if self.ros2 else Reader1(bag)
-            self.reader.open()
-        except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
-            raise InputError(f"{path}: cannot open the bag: {_why(err)}") from None
-        self.connections = list(self.reader.connections)
+        else:
+            try:  # rosbags' ROS 2 reader counts the messages of every topic (a table scan) on open
+                sq: _Sqlite = _cached(_Sqlite, bag)
+                self.sqlite = sq
+                self.connections = sq.connections
+                return
+            except Exception:  # noqa: BLE001,S110 - not a plain sqlite3 bag: rosbags reads it
+                self.sqlite = None
+        self.connections = list(self._rosbags().connections)
+
+    def _rosbags(self) -> Any:
+        """rosbags' reader of the bag (opened once per bag and change, see ``_cached``)."""
+        if self.reader is None:
+            try:
+                self.reader = _cached(_open_rosbags, self.bag)
+            except Exception as err:  # noqa: BLE001 - rosbags raises many types for a broken bag
+                raise InputError(f"{self.label}: cannot open the bag: {_why(err)}") from None
+        return self.reader
 
     def close(self) -> None:
-        try:
-            if self.ros1 is not None:
-                self.ros1.close()
-            if self.reader is not None:
-                self.reader.close()
-        except Exception:  # noqa: BLE001,S110 - closing a broken bag
-            pass
+        """Nothing to do: the opened bag stays in ``_cached`` for the other streams of the run."""
 
     def topic(self, topic: str, stream: str, accepted: tuple[str, ...], key: str) -> tuple[Any, str, int]:
         """The connections, message type and message count of ``topic``; errors name what is there."""
@@ -337,27 +431,25 @@ class _Bag:
             raise InputError(f"{self.label}: topic {topic} has no messages, expected {types[0]} messages")
         return conns, types[0], count
 
-    def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
-        """Raw messages of a topic in blocks of ``block``: (raw bytes, receive times [ns]), in the
-        bag's order (receive time). A ROS 2 bag of one uncompressed sqlite3 or indexed mcap file is
-        read without rosbags' per-message generator (``_sqlite_source``, ``_mcap_source``)."""
+    def raw_blocks(self, conns: Any, topic: str, block: int) -> Iterator[_Raw]:
+        """Raw messages of a topic in blocks of ``block``, in the bag's order (receive time). ROS 1
+        bags, and ROS 2 bags of one uncompressed sqlite3 or indexed mcap file, are read without
+        rosbags' per-message generator (``_Ros1Index.source``, ``_sqlite_source``, ``_mcap_source``)."""
         src = self._fast_source(conns)
         self.route = "rosbags messages()" if src is None else src[0]
         batches = src[1] if src is not None else self._generic_source(conns, block)
         done = 0
-        raws: list[bytes] = []
-        recv: list[np.ndarray] = []
+        pending: list[_Raw] = []
         have = 0
         try:
-            for r, t in batches:
-                raws.extend(r)
-                recv.append(t)
-                have += len(r)
+            for part in batches:
+                pending.append(part)
+                have += part.starts.size
                 while have >= block:
-                    rt = np.concatenate(recv)
-                    yield raws[:block], rt[:block]
+                    raw = _Raw.join(pending)
+                    yield raw.rows(slice(0, block))
                     done += block
-                    raws, recv, have = raws[block:], [rt[block:]], have - block
+                    pending, have = [raw.rows(slice(block, None))], have - block
         except InputError:
             raise
         except Exception as err:  # noqa: BLE001 - a truncated or corrupt bag
@@ -366,10 +458,14 @@ class _Bag:
                 f"(truncated or corrupt?): {_why(err)}"
             ) from None
         if have:
-            yield raws, np.concatenate(recv)
+            yield _Raw.join(pending)
 
-    def _generic_source(self, conns: Any, block: int) -> Iterator[tuple[list[bytes], np.ndarray]]:
-        gen = self.reader.messages(connections=conns)
+    def _generic_source(self, conns: Any, block: int) -> Iterator[_Raw]:
+        reader = self._rosbags()
+        if self.ros1 is not None or self.sqlite is not None:  # connections of rosbags' own opening
+            wanted = {(c.topic, c.msgtype) for c in conns}
+            conns = [c for c in reader.connections if (c.topic, c.msgtype) in wanted]
+        gen = reader.messages(connections=conns)
         while True:
             raws: list[bytes] = []
             recv: list[int] = []
@@ -380,14 +476,16 @@ class _Bag:
                     break
             if not raws:
                 return
-            yield raws, np.asarray(recv, np.int64)
+            yield _Raw.of(raws, np.asarray(recv, np.int64))
             if len(raws) < block:
                 return
 
-    def _fast_source(self, conns: Any) -> tuple[str, Iterator[tuple[list[bytes], np.ndarray]]] | None:
+    def _fast_source(self, conns: Any) -> tuple[str, Iterator[_Raw]] | None:
         """The storage file of a one-file, uncompressed ROS 2 bag, read in bulk; None: use rosbags."""
         if self.ros1 is not None:
             return "ros1 chunk + index records", self.ros1.source(sorted({int(c.id) for c in conns}))
+        if self.sqlite is not None:
+            return "sqlite3 bulk query", self.sqlite.source(sorted({int(c.id) for c in conns}))
         if not self.ros2:
             return None
         top = getattr(self.reader, "storage", None)
@@ -417,6 +515,121 @@ class _Bag:
         if self.ros2:
             return _typestore(True).deserialize_cdr(raw, msgtype)
         return _typestore(False).deserialize_ros1(raw, msgtype)
+
+
+#: Opened bags (``_Ros1Index``, ``_Sqlite``, rosbags' readers) by opener, path and the files'
+#: size and mtime: the streams of one run read the same bag, which is opened (its index parsed)
+#: once. A changed file is opened again; the least recently used bag beyond ``_KEEP`` is closed.
+_OPENED: dict[tuple[Any, ...], Any] = {}
+_KEEP = 2
+
+
+def _signature(bag: Path) -> tuple[Any, ...]:
+    files = sorted(bag.iterdir()) if bag.is_dir() else [bag]
+    stats = tuple((f.name, st.st_size, st.st_mtime_ns) for f in files if f.is_file() for st in [f.stat()])
+    return (str(bag.resolve()), stats, os.getpid())  # a forked worker opens its own
+
+
+def _cached(opener: Any, bag: Path) -> Any:
+    sig = _signature(bag)
+    key = (opener, sig)
+    hit = _OPENED.pop(key, None)
+    if hit is None:
+        for k in [k for k in _OPENED if k[0] is opener and k[1][0] == sig[0]]:
+            _close(_OPENED.pop(k))  # the same bag, changed since
+        hit = opener(bag)
+    _OPENED[key] = hit
+    while len(_OPENED) > _KEEP:
+        _close(_OPENED.pop(next(iter(_OPENED))))
+    return hit
+
+
+def _close(opened: Any) -> None:
+    try:
+        opened.close()
+    except Exception:  # noqa: BLE001,S110 - closing a broken bag
+        pass
+
+
+def release() -> None:
+    """Close every bag kept open for the streams of a run (also done at exit)."""
+    while _OPENED:
+        _close(_OPENED.popitem()[1])
+
+
+atexit.register(release)
+
+
+def _open_rosbags(bag: Path) -> Any:
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag2 import Reader as Reader2
+
+    reader = Reader2(bag) if bag.is_dir() else Reader1(bag)
+    reader.open()
+    return reader
+
+
+class _Sqlite:
+    """A ROS 2 bag of one uncompressed sqlite3 file: topics from its tables, message counts from
+    metadata.yaml. Its messages are fetched in one ordered scan of the message table for all
+    topics of the types this reader decodes, and handed out topic by topic (``source``)."""
+
+    def __init__(self, bag: Path):
+        import sqlite3
+
+        import yaml
+
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        info = yaml.load((bag / "metadata.yaml").read_text(), Loader=loader)["rosbag2_bagfile_information"]  # noqa: S506
+        files = info["relative_file_paths"]
+        if info.get("storage_identifier") != "sqlite3" or info.get("compression_mode") or len(files) != 1:
+            raise ValueError("not one uncompressed sqlite3 file")
+        self.path = bag / files[0]
+        topics = info["topics_with_message_count"]
+        counts = {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
+        if not self.path.is_file() or not all(counts.values()):
+            raise ValueError("no storage file, or a topic counted 0")
+        con = sqlite3.connect(f"file:{self.path}?mode=ro&immutable=1", uri=True)
+        try:
+            rows = con.execute("SELECT id, name, type, serialization_format FROM topics").fetchall()
+        finally:
+            con.close()
+        if any(r[3] != "cdr" for r in rows) or len({r[1] for r in rows}) != len(rows):
+            raise ValueError("a topic not in CDR, or twice")
+        self.connections = [_Conn(int(i), name, typ, counts[name]) for i, name, typ, _ in rows]
+        self.fetched: dict[int, _Raw] = {}
+
+    def close(self) -> None:
+        self.fetched.clear()
+
+    def source(self, ids: list[int]) -> Iterator[_Raw]:
+        if len(ids) != 1:
+            yield from _sqlite_source(self.path, ids)
+            return
+        if ids[0] not in self.fetched:
+            self._scan(ids[0])
+        yield self.fetched.pop(ids[0])  # handed out once: the memory goes with the stream
+
+    def _scan(self, want: int) -> None:
+        import sqlite3
+
+        ids = sorted({c.id for c in self.connections if c.msgtype in _LAYOUTS} | {want})
+        con = sqlite3.connect(f"file:{self.path}?mode=ro&immutable=1", uri=True)
+        try:
+            q = ",".join("?" * len(ids))
+            rows = con.execute(
+                f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({q}) ORDER BY timestamp",
+                ids,
+            ).fetchall()
+        finally:
+            con.close()
+        n = len(rows)
+        tid, ts, data = zip(*rows, strict=True) if rows else ((), (), ())
+        del rows
+        raw = _Raw.of(data, np.fromiter(ts, np.int64, n))
+        del data
+        topic = np.fromiter(tid, np.int64, n)
+        self.fetched = {i: raw.rows(np.flatnonzero(topic == i)) for i in ids}
 
 
 @functools.lru_cache(maxsize=2)
@@ -463,6 +676,9 @@ def _ros_type(name: str) -> str:
     """ROS 1 ``pkg/Type`` -> ``pkg/msg/Type`` (rosbags' names)."""
     pkg, _, typ = name.rpartition("/")
     return name if "/msg/" in name or not pkg else f"{pkg}/msg/{typ}"
+
+
+_IDX_DT = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
 
 
 class _Ros1Index:
@@ -517,11 +733,31 @@ class _Ros1Index:
                 counts[c] = counts.get(c, 0) + k
             self.chunks.append((pos, t0[0] * 10**9 + t0[1], t1[0] * 10**9 + t1[1], per))
         self.connections = [_Conn(c, t, m, counts.get(c, 0)) for c, (t, m) in conns.items()]
+        self._chunks_read: dict[int, tuple[str, int, int, dict[int, np.ndarray]]] = {}
 
     def close(self) -> None:
         self.fh.close()
 
-    def source(self, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+    def _chunk(self, pos: int, n_conns: int) -> tuple[str, int, int, dict[int, np.ndarray]]:
+        """A chunk's compression, data position and size, and its index data records by
+        connection (parsed once per opened bag: every stream of a run reads the same chunks)."""
+        got = self._chunks_read.get(pos)
+        if got is None:
+            fh = self.fh
+            fh.seek(pos)
+            h = _record_header(fh)
+            (n,) = struct.unpack("<I", fh.read(4))
+            at = fh.tell()
+            fh.seek(at + n)
+            index: dict[int, np.ndarray] = {}
+            for _ in range(n_conns):
+                ih = _record_header(fh)
+                (m,) = struct.unpack("<I", fh.read(4))
+                index[struct.unpack("<I", ih["conn"])[0]] = np.frombuffer(fh.read(m), _IDX_DT)
+            got = self._chunks_read[pos] = (h.get("compression", b"none").decode(), at, n, index)
+        return got
+
+    def source(self, ids: list[int]) -> Iterator[_Raw]:
         chunks = sorted((c for c in self.chunks if any(c[3].get(i) for i in ids)), key=lambda c: c[1])
         if any(b[1] < a[2] for a, b in zip(chunks, chunks[1:], strict=False)):
             raise ValueError("chunks overlap in time (reindex the bag)")
@@ -529,49 +765,50 @@ class _Ros1Index:
 
         import lz4.frame
 
-        idx_dt = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
-        fh = self.fh
+        whole = _map(self.fh)  # uncompressed chunks are read in place
         for pos, _, _, per in chunks:
-            fh.seek(pos)
-            h = _record_header(fh)
-            (n,) = struct.unpack("<I", fh.read(4))
-            comp = h.get("compression", b"none").decode()
-            raw = fh.read(n)
-            if len(raw) != n:
+            comp, at, n, index = self._chunk(pos, len(per))
+            if at + n > whole.size:
                 raise ValueError("chunk cut short")
-            data = (
-                raw if comp == "none" else bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
-            )
-            parts = []
-            for _ in range(len(per)):
-                ih = _record_header(fh)
-                (m,) = struct.unpack("<I", fh.read(4))
-                body = fh.read(m)
-                if struct.unpack("<I", ih["conn"])[0] in ids:
-                    parts.append(np.frombuffer(body, idx_dt))
+            if comp == "none":
+                buf, base = whole, at
+            else:
+                raw = whole[at : at + n].tobytes()
+                data = bz2.decompress(raw) if comp == "bz2" else lz4.frame.decompress(raw)
+                buf, base = np.frombuffer(data, np.uint8), 0
+            size = n if comp == "none" else buf.size
+            parts = [index[i] for i in ids if i in index]
             idx = np.concatenate(parts)
             t = idx["sec"].astype(np.int64) * 1_000_000_000 + idx["nsec"].astype(np.int64)
             order = np.argsort(t, kind="stable")
             t, off = t[order], idx["off"][order].astype(np.int64)
-            buf = np.frombuffer(data, np.uint8)
-            if off.size and off.max() + 8 > buf.size:
+            if off.size and off.max() + 8 > size:
                 raise ValueError("index points beyond its chunk")
-            hl = buf[off[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
-            if off.size and (off + 8 + hl).max() > buf.size:
+            hl = _u32(buf, base + off).astype(np.int64)
+            if off.size and (off + 8 + hl).max() > size:
                 raise ValueError("message record cut short")
-            dl = buf[(off + 4 + hl)[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
+            dl = _u32(buf, base + off + 4 + hl).astype(np.int64)
             starts = off + 8 + hl
-            if (starts + dl > buf.size).any():
+            if (starts + dl > size).any():
                 raise ValueError("message data cut short")
-            if (
-                off.size
-                and _fields(data[int(off[0]) + 4 : int(off[0]) + 4 + int(hl[0])]).get("op") != b"\x02"
-            ):
-                raise ValueError("index does not point at message data")
-            yield list(map(data.__getitem__, map(slice, starts.tolist(), (starts + dl).tolist()))), t
+            if off.size:
+                o0 = base + int(off[0])
+                if _fields(buf[o0 + 4 : o0 + 4 + int(hl[0])].tobytes()).get("op") != b"\x02":
+                    raise ValueError("index does not point at message data")
+            yield _Raw(buf, base + starts, dl, t)
 
 
-def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+def _map(fh: Any) -> np.ndarray:
+    """The whole file as a read-only uint8 array (a memory map; empty for an empty file)."""
+    import mmap
+
+    fh.seek(0, 2)
+    if fh.tell() == 0:
+        return np.zeros(0, np.uint8)
+    return np.frombuffer(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ), np.uint8)
+
+
+def _sqlite_source(path: Path, ids: list[int]) -> Iterator[_Raw]:
     """rosbag2 sqlite3 storage: ``messages(topic_id, timestamp, data)``, fetched in batches."""
     import sqlite3
 
@@ -583,18 +820,24 @@ def _sqlite_source(path: Path, ids: list[int]) -> Iterator[tuple[list[bytes], np
         )
         while rows := cur.fetchmany(1 << 16):
             ts, raws = zip(*rows, strict=True)
-            yield list(raws), np.fromiter(ts, np.int64, len(ts))
+            yield _Raw.of(raws, np.fromiter(ts, np.int64, len(ts)))
     finally:
         con.close()
 
 
-def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tuple[list[bytes], np.ndarray]]:
+def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[_Raw]:
     """MCAP: per chunk, the channels' message index records (log time, offset) locate the
-    messages in the decompressed chunk; lengths come from the record headers, all in numpy."""
+    messages in the chunk (read in place when uncompressed); lengths come from the record headers,
+    all in numpy."""
+    import zlib
+
     from rosbags.rosbag2.storage_mcap import decompress
 
     rec_dt = np.dtype([("t", "<u8"), ("o", "<u8")])
     with open(path, "rb") as fh:
+        whole = _map(fh)
+        pending: list[tuple[np.ndarray, np.ndarray, int]] = []
+        have = 0
         for c in chunks:
             parts = []
             for cid in ids:
@@ -613,19 +856,47 @@ def _mcap_source(path: Path, chunks: list[Any], ids: list[int]) -> Iterator[tupl
             idx = idx[np.argsort(idx["t"], kind="stable")]
             fh.seek(c.chunk_start_offset + 9 + 24)
             (crc,) = struct.unpack("<I", fh.read(4))
-            fh.seek(c.chunk_start_offset + 9 + 40 + len(c.compression))
-            data = decompress(fh.read(c.compressed_size), c.compression, c.uncompressed_size, crc)
-            buf = np.frombuffer(data, np.uint8)
+            at = c.chunk_start_offset + 9 + 40 + len(c.compression)
+            if at + c.compressed_size > whole.size:
+                raise ValueError("chunk cut short")
             o = idx["o"].astype(np.int64)
-            if o.size and (o.max() + 31 > buf.size):
+            t = idx["t"].astype(np.int64)
+            if not c.compression and c.compressed_size == c.uncompressed_size:
+                size = c.uncompressed_size
+                if crc and zlib.crc32(whole[at : at + size].data) != crc:
+                    raise ValueError("Chunk checksum mismatch.")
+                if o.size and (o.max() + 31 > size):
+                    raise ValueError("message index points beyond its chunk")
+                pending.append((at + o, t, at + size))  # read in place, checked together
+                have += o.size
+                if have >= 1 << 16:
+                    yield _mcap_records(whole, pending)
+                    pending, have = [], 0
+                continue
+            if pending:
+                yield _mcap_records(whole, pending)
+                pending, have = [], 0
+            data = decompress(
+                whole[at : at + c.compressed_size].tobytes(), c.compression, c.uncompressed_size, crc
+            )
+            buf, size = np.frombuffer(data, np.uint8), len(data)
+            if o.size and (o.max() + 31 > size):
                 raise ValueError("message index points beyond its chunk")
-            opc = buf[o]
-            rec_len = buf[o[:, None] + 1 + np.arange(8)].copy().view("<u8")[:, 0].astype(np.int64)
-            if (opc != 0x05).any() or (rec_len < 22).any() or (o + 9 + rec_len > buf.size).any():
-                raise ValueError("message index does not point at message records")
-            starts = (o + 31).tolist()
-            ends = (o + 9 + rec_len).tolist()
-            yield list(map(data.__getitem__, map(slice, starts, ends))), idx["t"].astype(np.int64)
+            yield _mcap_records(buf, [(o, t, size)])
+        if pending:
+            yield _mcap_records(whole, pending)
+
+
+def _mcap_records(buf: np.ndarray, parts: list[tuple[np.ndarray, np.ndarray, int]]) -> _Raw:
+    """Message records at positions ``pos`` of ``buf`` (each part: positions, log times, the end
+    of its chunk in ``buf``): their data as a _Raw, after checking opcode and length."""
+    pos = np.concatenate([p[0] for p in parts])
+    end = np.repeat([p[2] for p in parts], [p[0].size for p in parts])
+    opc = buf[pos]
+    rec_len = _take(buf, pos + 1, 8).view("<u8")[:, 0].astype(np.int64)
+    if (opc != 0x05).any() or (rec_len < 22).any() or (pos + 9 + rec_len > end).any():
+        raise ValueError("message index does not point at message records")
+    return _Raw(buf, pos + 31, rec_len - 22, np.concatenate([p[1] for p in parts]))
 
 
 class RosbagReader(BaseReader):
@@ -654,9 +925,9 @@ class RosbagReader(BaseReader):
         conns, msgtype, count = bag.topic(topic, stream, kinds, key)
         first = 0
         last_raw: tuple[bytes, int, dict[str, np.ndarray]] | None = None
-        for raws, recv in bag.raw_blocks(conns, topic, block):
+        for raw in bag.raw_blocks(conns, topic, block):
             try:
-                f = decode(raws, msgtype, bag.ros2)
+                f = decode_buffer(raw, msgtype, bag.ros2)
             except _Truncated as e:
                 what = (
                     f"too short for {msgtype} (truncated, or not this message type)"
@@ -669,12 +940,13 @@ class RosbagReader(BaseReader):
             except ValueError as e:
                 i, _, what = str(e).partition(": ")
                 raise InputError(f"{bag.label}: topic {topic} message {first + int(i) + 1}: {what}") from None
+            n = raw.starts.size
             if first == 0:
-                self._cross_check(bag, topic, msgtype, raws[0], f, 0, 1)
-            last_raw = (raws[-1], len(raws) - 1, f)
-            t_ns = f["stamp_ns"] if self.params.time == "header" else recv
+                self._cross_check(bag, topic, msgtype, raw.message(0), f, 0, 1)
+            last_raw = (raw.message(n - 1), n - 1, f)
+            t_ns = f["stamp_ns"] if self.params.time == "header" else raw.recv
             yield msgtype, f, t_ns, first
-            first += len(raws)
+            first += n
         if last_raw is not None and first > 1:
             self._cross_check(bag, topic, msgtype, last_raw[0], last_raw[2], last_raw[1], first)
 
