@@ -12,8 +12,8 @@ import math
 import numpy as np
 
 from fusionkit._jit.kalman import epoch_step
+from fusionkit.constants import A_WGS84, E2_WGS84 as E2
 from fusionkit.engine.recorder import RunRecorder
-from fusionkit.nav.earth import radii
 from fusionkit.nav.kalman import chi2_threshold, inflate_to_fit
 from fusionkit.plugin import Fix, Measurement
 
@@ -240,7 +240,7 @@ class FixTrack:
 
     def __init__(self) -> None:
         self.prev: Fix | None = None
-        self.prev_vel: np.ndarray | None = None
+        self.prev_vel: tuple[float, float] | None = None
         self.since_accepted: float | None = None
         self.jumps: list[float] = []
         self.links = 0
@@ -254,28 +254,30 @@ class FixTrack:
         if not 0.0 < dt <= self.MAX_LINK_S:
             self.prev_vel = None
             return False
-        r_m, r_p = radii(prev.lat_rad)
-        d = np.array(
-            [
-                (fix.lat_rad - prev.lat_rad) * (float(r_m) + prev.h_m),
-                (fix.lon_rad - prev.lon_rad) * (float(r_p) + prev.h_m) * math.cos(prev.lat_rad),
-            ]
-        )
-        va = np.asarray(prev.vel_n_mps, float)[:2]
-        vb = np.asarray(fix.vel_n_mps, float)[:2]
-        if np.isfinite(va).all() and np.isfinite(vb).all():
-            v = 0.5 * (va + vb)
+        # scalar arithmetic: this runs at every GNSS epoch (small numpy ops cost ~10x here)
+        lat = float(prev.lat_rad)
+        sl = math.sin(lat)
+        w2 = 1.0 - E2 * sl * sl  # eq. 5, as fusionkit.nav.earth.radii evaluates it
+        w = math.sqrt(w2)
+        r_m = A_WGS84 * (1.0 - E2) / (w2 * w)
+        r_p = A_WGS84 / w
+        h = float(prev.h_m)
+        dn = (float(fix.lat_rad) - lat) * (r_m + h)
+        de = (float(fix.lon_rad) - float(prev.lon_rad)) * (r_p + h) * math.cos(lat)
+        va, vb = prev.vel_n_mps, fix.vel_n_mps
+        van, vae, vbn, vbe = float(va[0]), float(va[1]), float(vb[0]), float(vb[1])
+        if math.isfinite(van + vae + vbn + vbe):
+            vn, ve = 0.5 * (van + vbn), 0.5 * (vae + vbe)
         elif self.prev_vel is not None:
-            v = self.prev_vel
+            vn, ve = self.prev_vel
         else:
-            self.prev_vel = d / dt
+            self.prev_vel = (dn / dt, de / dt)
             return False
-        self.prev_vel = d / dt
-        var_a = np.asarray(prev.pos_var_m2, float)[:2]
-        var_b = np.asarray(fix.pos_var_m2, float)[:2]
-        var = float(np.sum(var_a) + np.sum(var_b))
+        self.prev_vel = (dn / dt, de / dt)
+        pa, pb = prev.pos_var_m2, fix.pos_var_m2
+        var = float(pa[0]) + float(pa[1]) + float(pb[0]) + float(pb[1])
         tol = 4.0 * math.sqrt(max(var, 0.0)) + 1.0 * dt + 1.5 * dt * dt + 1.0
-        miss = float(np.hypot(*(d - v * dt)))
+        miss = math.hypot(dn - vn * dt, de - ve * dt)
         self.links += 1
         if not math.isfinite(miss) or miss > tol:
             self.jumps.append(fix.t)
