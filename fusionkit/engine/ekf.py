@@ -107,7 +107,8 @@ class Ekf:
         R = np.ascontiguousarray(R, dtype=np.float64)
         track = self.tracks.setdefault(key, FixTrack()) if fix is not None else None
         jumped = track.add(fix) if track is not None and fix is not None else False
-        if not (np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
+        # one reduction per array (a NaN/inf anywhere makes the sum non-finite)
+        if not math.isfinite(float(z.sum()) + float(H.sum()) + float(R.sum())):
             # a broken measurement (NaN in z, H or R): the prediction alone, told
             self.x, self.P, _, _ = epoch_step(
                 self.x, self.P, Phi, Qd, self._z0, self._H0, self._R0, math.inf
