@@ -7,8 +7,10 @@ rotation) here, in one place.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import math
+import sys
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,6 +69,30 @@ def _reader(registry: Any, entry: Any, ctx: BuildContext) -> Any:
     return spec.factory(params, ctx)
 
 
+def release_freed_memory() -> None:
+    """Hand the C heap's freed pages back to the system (glibc ``malloc_trim``; elsewhere a no-op).
+
+    Parsing a stream whole leaves its text, the parser's buffers and the intermediate tables
+    freed but resident: glibc keeps freed heap pages mapped, so a 24 h drive's peak RSS would
+    count them once per stream and IMU block. Changes no number, only the process's footprint.
+    """
+    trim = _STATE.get("malloc_trim", False)
+    if trim is False:
+        trim = None
+        if sys.platform.startswith("linux"):
+            try:
+                trim = ctypes.CDLL(None).malloc_trim
+                trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+            except (OSError, AttributeError):  # not glibc (musl): nothing to release
+                trim = None
+        _STATE["malloc_trim"] = trim
+    if trim is not None:
+        trim(0)
+
+
+_STATE: dict[str, Any] = {}
+
+
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     # a directory input (a ROS 2 bag): its files in name order
@@ -105,6 +131,7 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
         else:
             data = _adjust(reader.read(Path(entry.path), stream), entry)
         streams[stream] = data
+        release_freed_memory()  # the file's text and the parser's tables, freed but resident
         files[stream] = _sha256(Path(entry.path))
         if data.counts:
             counts[stream] = dict(data.counts)
@@ -117,6 +144,7 @@ def load_inputs(asm: Assembled, block_rows: int = 1 << 16) -> Inputs:
                 c = counts.setdefault("imu", {})
                 for k, v in block.counts.items():
                     c[k] = c.get(k, 0) + v
+            release_freed_memory()  # the block's text and parse buffers
             yield _adjust(block, imu_entry)
 
     return Inputs(imu_iter(), streams, files, counts)
