@@ -7,14 +7,14 @@ bound without them.
 
 from __future__ import annotations
 
-from bisect import bisect_left
-
 import numpy as np
 
 from fusionkit.engine.regimes import MODES, T_TOL
 from fusionkit.plugin import AidingSource
 
 __all__ = ["EpochScheduler", "median_interval"]
+
+_CHUNK = 4096  # epochs turned into Python scalars at a time
 
 
 class EpochScheduler:
@@ -46,23 +46,35 @@ class EpochScheduler:
                 ev_w.append(np.full(len(t), held))
         t = np.concatenate(ev_t)
         order = np.argsort(t, kind="stable")
-        # Python scalars for the per-epoch cursor (no numpy scalar conversions in the loop):
-        # the times, and per epoch (source index, k, time, withheld); k = -1 for a withheld one
-        self._t: list[float] = t[order].tolist()
-        self._rows: list[tuple[int, int, float, bool]] = list(
-            zip(
-                np.concatenate(ev_s)[order].tolist(),
-                np.concatenate(ev_k)[order].tolist(),
-                self._t,
-                np.concatenate(ev_w)[order].tolist(),
-            )
-        )
+        # the merged epochs as arrays (a 24 h drive with a 10 Hz magnetometer has ~10^6 of them);
+        # the cursor reads them as Python scalars, one chunk at a time (no numpy scalars per epoch)
+        self._t_all = t[order]
+        self._s_all = np.concatenate(ev_s)[order]
+        self._k_all = np.concatenate(ev_k)[order]
+        self._w_all = np.concatenate(ev_w)[order]
+        self._n = len(self._t_all)
+        self._c0 = 0
+        self._ct: list[float] = []
+        self._cr: list[tuple[int, int, float, bool]] = []
         self.ptr = 0
+
+    def _chunk(self, p: int) -> int:
+        """Make the chunk holding epoch ``p`` current; returns ``p``'s index in it."""
+        i = p - self._c0
+        if 0 <= i < len(self._ct):
+            return i
+        self._c0 = c0 = p - p % _CHUNK
+        sl = slice(c0, c0 + _CHUNK)
+        self._ct = self._t_all[sl].tolist()
+        self._cr = list(
+            zip(self._s_all[sl].tolist(), self._k_all[sl].tolist(), self._ct, self._w_all[sl].tolist())
+        )
+        return p - c0
 
     def skip_until(self, t: float) -> int:
         """Skip the epochs before ``t`` (inside COARSE: they measure no state of the filter);
         returns how many lie before it."""
-        n_before = bisect_left(self._t, t - T_TOL)
+        n_before = int(np.searchsorted(self._t_all, t - T_TOL, side="left"))
         self.ptr = max(self.ptr, n_before)
         return n_before
 
@@ -73,23 +85,27 @@ class EpochScheduler:
         they cost no epoch (a magnetometer used only in FINE, say)."""
         t_grid = t_last + self.prop_dt
         name = MODES[mode]
-        n = len(self._t)
+        n = self._n
         while self.ptr < n:
-            active = self.modes[self._rows[self.ptr][0]]
+            i = self._chunk(self.ptr)  # (first: it may replace the chunk)
+            active = self.modes[self._cr[i][0]]
             if active is None or name in active:
                 break
             self.ptr += 1
         if self.ptr < n:
-            t_ev = self._t[self.ptr]
+            i = self._chunk(self.ptr)
+            t_ev = self._ct[i]
             return t_ev if t_ev <= t_last + 1.5 * self.prop_dt else t_grid
         return t_grid
 
     def pop_due(self, t_epoch: float) -> tuple[int, int, float, bool] | None:
         """The next epoch at or before ``t_epoch``: ``(source index, k, time, withheld)``, or None."""
         p = self.ptr
-        if p < len(self._t) and self._t[p] <= t_epoch + T_TOL:
-            self.ptr = p + 1
-            return self._rows[p]
+        if p < self._n:
+            i = self._chunk(p)
+            if self._ct[i] <= t_epoch + T_TOL:
+                self.ptr = p + 1
+                return self._cr[i]
         return None
 
 
