@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from fusionkit._jit.kalman import epoch_step
-from fusionkit.constants import A_WGS84, E2_WGS84 as E2
+from fusionkit.constants import A_WGS84
+from fusionkit.constants import E2_WGS84 as E2
 from fusionkit.engine.recorder import RunRecorder
 from fusionkit.nav.kalman import chi2_threshold, inflate_to_fit
 from fusionkit.plugin import Fix, Measurement
