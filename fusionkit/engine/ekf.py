@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
+from fusionkit._jit import geo as _geo
+from fusionkit._jit import plain
 from fusionkit._jit.kalman import epoch_step
-from fusionkit.constants import A_WGS84
-from fusionkit.constants import E2_WGS84 as E2
 from fusionkit.engine.recorder import RunRecorder
 from fusionkit.nav.kalman import chi2_threshold, inflate_to_fit
 from fusionkit.plugin import Fix, Measurement
@@ -226,6 +226,10 @@ def nearest_spd(P: np.ndarray, floor: float = 1e-12) -> np.ndarray:
     return (V * w) @ V.T
 
 
+_ELLIPSOID_W2 = plain(_geo.ellipsoid_w2)
+_RADII_W2 = plain(_geo.radii_w2)
+
+
 class FixTrack:
     """The recent GNSS fixes of one source: do consecutive fixes agree with each other and with
     the motion between them?
@@ -256,13 +260,10 @@ class FixTrack:
         if not 0.0 < dt <= self.MAX_LINK_S:
             self.prev_vel = None
             return False
-        # scalar arithmetic: this runs at every GNSS epoch (small numpy ops cost ~10x here)
+        # scalar arithmetic: this runs at every GNSS epoch (small numpy ops cost ~10x here); the
+        # radii (eq. 5) from the kernels' own plain-Python source, as fusionkit.nav.earth does
         lat = float(prev.lat_rad)
-        sl = math.sin(lat)
-        w2 = 1.0 - E2 * sl * sl  # eq. 5, as fusionkit.nav.earth.radii evaluates it
-        w = math.sqrt(w2)
-        r_m = A_WGS84 * (1.0 - E2) / (w2 * w)
-        r_p = A_WGS84 / w
+        r_m, r_p = _RADII_W2(_ELLIPSOID_W2(math.sin(lat)))
         h = float(prev.h_m)
         dn = (float(fix.lat_rad) - lat) * (r_m + h)
         de = (float(fix.lon_rad) - float(prev.lon_rad)) * (r_p + h) * math.cos(lat)

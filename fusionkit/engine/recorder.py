@@ -23,12 +23,9 @@ from fusionkit.engine.regimes import MODES
 from fusionkit.io.csvio import TRAJECTORY_COLUMNS
 from fusionkit.io.jsonio import jsonable
 from fusionkit.io.textout import format_fixed
+from fusionkit.plugin import AidingSource
 
-__all__ = ["TrajectoryWriter", "GainStats", "RunRecorder", "write_run_dir", "AIDING_COUNTS_NOT_WARNINGS"]
-
-#: Keys of an aiding source's ``counts`` that are tallies, not problems; every other key is
-#: reported as a warning ``aiding.<source>.<key>`` (docs/robustness.md).
-AIDING_COUNTS_NOT_WARNINGS = frozenset({"applied", "used"})
+__all__ = ["TrajectoryWriter", "GainStats", "RunRecorder", "write_run_dir"]
 
 
 class TrajectoryWriter:
@@ -334,7 +331,8 @@ class RunRecorder:
         }
         for key, src in aiding.items():
             for what, n in getattr(src, "counts", {}).items():
-                if what not in getattr(src, "tallies", AIDING_COUNTS_NOT_WARNINGS):
+                # every count but the source's tallies is a warning (docs/robustness.md)
+                if what not in getattr(src, "tallies", AidingSource.tallies):
                     text = f"{key}: {what.replace('_', ' ')} epochs not used"
                     self.warn(f"aiding.{key}.{what}", int(n), text)
         return {
